@@ -1,0 +1,1 @@
+"""deltasim: Delta-IRIS world models as Gymnasium simulators."""

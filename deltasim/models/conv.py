@@ -1,0 +1,100 @@
+"""Residual CNN blocks shared by the tokenizer, the I-token CNN and the actor-critic (facts sheet 2.1).
+
+GroupNorm + SiLU residual blocks, 2x2-stride-2 downsampling and nearest-neighbour upsampling.
+With the default multipliers [1,1,2,2,4] and downsampling after stages [1,0,1,1,0], a 64x64 frame
+becomes an 8x8 latent map.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from deltasim.config import ConvNetConfig
+
+
+class ResidualBlock(nn.Module):
+    """GN -> SiLU -> conv3x3 -> GN -> SiLU -> conv3x3, plus an identity (or 1x1) skip."""
+
+    def __init__(self, in_channels: int, out_channels: int, groups: int) -> None:
+        super().__init__()
+        self.residual = nn.Sequential(
+            nn.GroupNorm(groups, in_channels),
+            nn.SiLU(),
+            nn.Conv2d(in_channels, out_channels, 3, padding=1),
+            nn.GroupNorm(groups, out_channels),
+            nn.SiLU(),
+            nn.Conv2d(out_channels, out_channels, 3, padding=1),
+        )
+        self.skip = nn.Identity() if in_channels == out_channels else nn.Conv2d(in_channels, out_channels, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:  # (N, C_in, H, W) -> (N, C_out, H, W)
+        return self.skip(x) + self.residual(x)
+
+
+class Downsample(nn.Module):
+    """2x2 convolution with stride 2: halves H and W, keeps channels."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(channels, channels, 2, stride=2)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(x)
+
+
+class Upsample(nn.Module):
+    """Nearest-neighbour x2, then conv3x3."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(channels, channels, 3, padding=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(nn.functional.interpolate(x, scale_factor=2.0, mode="nearest"))
+
+
+class FrameEncoder(nn.Module):
+    """(N, in_channels, 64, 64) -> (N, latent_dim, 8, 8) with the default config."""
+
+    def __init__(self, in_channels: int, latent_dim: int, config: ConvNetConfig) -> None:
+        super().__init__()
+        c, g = config.channels, config.norm_groups
+        layers: list[nn.Module] = [nn.Conv2d(in_channels, c, 3, padding=1)]
+        width = c
+        for mult, down in zip(config.multipliers, config.downsample, strict=True):
+            for _ in range(config.num_res_blocks):
+                layers.append(ResidualBlock(width, c * mult, g))
+                width = c * mult
+            if down:
+                layers.append(Downsample(width))
+        layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, latent_dim, 3, padding=1)]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class FrameDecoder(nn.Module):
+    """The encoder's mirror: (N, latent_dim, 8, 8) -> (N, out_channels, 64, 64), unbounded output."""
+
+    def __init__(self, latent_dim: int, out_channels: int, config: ConvNetConfig) -> None:
+        super().__init__()
+        c, g = config.channels, config.norm_groups
+        width = c * config.multipliers[-1]
+        layers: list[nn.Module] = [nn.Conv2d(latent_dim, width, 3, padding=1)]
+        if config.downsample[-1]:
+            layers.append(Upsample(width))
+        # Stage i (in reverse) maps to encoder stage i-1's width, then undoes stage i-1's downsample.
+        for i in reversed(range(len(config.multipliers))):
+            out_width = c * config.multipliers[max(i - 1, 0)]
+            for _ in range(config.num_res_blocks):
+                layers.append(ResidualBlock(width, out_width, g))
+                width = out_width
+            if i > 0 and config.downsample[i - 1]:
+                layers.append(Upsample(width))
+        layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, out_channels, 3, padding=1)]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
