@@ -1,0 +1,122 @@
+"""The Crafter score (Hafner, 2021) and a per-episode summary of returns, lengths and achievements.
+
+s_i is the percentage (0-100) of episodes in which achievement i was unlocked at least once, over all 22
+achievements; the score is the geometric mean with a +1% offset: S = exp(mean_i ln(1 + s_i)) - 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+ACHIEVEMENTS: tuple[str, ...] = (
+    "collect_coal",
+    "collect_diamond",
+    "collect_drink",
+    "collect_iron",
+    "collect_sapling",
+    "collect_stone",
+    "collect_wood",
+    "defeat_skeleton",
+    "defeat_zombie",
+    "eat_cow",
+    "eat_plant",
+    "make_iron_pickaxe",
+    "make_iron_sword",
+    "make_stone_pickaxe",
+    "make_stone_sword",
+    "make_wood_pickaxe",
+    "make_wood_sword",
+    "place_furnace",
+    "place_plant",
+    "place_stone",
+    "place_table",
+    "wake_up",
+)
+"""The 22 Crafter achievements, sorted by name."""
+
+
+def crafter_score(success_rates_percent: Mapping[str, float] | Sequence[float] | np.ndarray) -> float:
+    """S = exp(mean_i ln(1 + s_i)) - 1 over all 22 achievements, s_i in percent; returns percent.
+
+    A mapping must name every achievement (a missing one would silently raise the score).
+    """
+    if isinstance(success_rates_percent, Mapping):
+        missing = [a for a in ACHIEVEMENTS if a not in success_rates_percent]
+        if missing:
+            raise ValueError(f"success rates missing for achievements {missing}")
+        rates = np.array([success_rates_percent[a] for a in ACHIEVEMENTS], dtype=np.float64)
+    else:
+        rates = np.asarray(success_rates_percent, dtype=np.float64)
+        if rates.shape != (len(ACHIEVEMENTS),):
+            raise ValueError(f"expected {len(ACHIEVEMENTS)} success rates, got shape {rates.shape}")
+    if np.any(rates < 0) or np.any(rates > 100):
+        raise ValueError(f"success rates must be percentages in [0, 100], got {rates}")
+    return float(np.exp(np.mean(np.log1p(rates))) - 1.0)
+
+
+@dataclass
+class CrafterSummary:
+    """Aggregate evaluation of a set of Crafter episodes."""
+
+    n_episodes: int
+    """Episodes summarised."""
+    mean_return: float
+    """Mean undiscounted episode return."""
+    std_return: float
+    """Population standard deviation of the returns."""
+    mean_length: float
+    """Mean episode length in env steps."""
+    std_length: float
+    """Population standard deviation of the lengths."""
+    success_rates_percent: dict[str, float]
+    """Per achievement, the percentage of episodes in which it was unlocked at least once."""
+    crafter_score_percent: float
+    """The Crafter score S, in percent."""
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable dict."""
+        return asdict(self)
+
+    def format(self) -> str:
+        """A human-readable multi-line report."""
+        lines = [
+            f"episodes: {self.n_episodes}",
+            f"return:   {self.mean_return:.3f} +- {self.std_return:.3f}",
+            f"length:   {self.mean_length:.1f} +- {self.std_length:.1f}",
+            f"Crafter score: {self.crafter_score_percent:.3f} %",
+            "success rates (% of episodes):",
+        ]
+        width = max(len(a) for a in ACHIEVEMENTS)
+        lines += [f"  {a:<{width}}  {self.success_rates_percent[a]:6.2f}" for a in ACHIEVEMENTS]
+        return "\n".join(lines)
+
+
+def summarize(
+    returns: Sequence[float], lengths: Sequence[int], achievements: Sequence[Mapping[str, int]]
+) -> CrafterSummary:
+    """Summarise episodes from their returns, lengths and final cumulative achievement counts."""
+    n = len(returns)
+    if not (n == len(lengths) == len(achievements)):
+        raise ValueError(
+            f"returns, lengths and achievements differ in length: {n}, {len(lengths)}, {len(achievements)}"
+        )
+    if n == 0:
+        raise ValueError("cannot summarise zero episodes")
+    unknown = {k for ach in achievements for k in ach} - set(ACHIEVEMENTS)
+    if unknown:
+        raise ValueError(f"unknown achievements {sorted(unknown)}")
+    unlocked = np.array([[ach.get(a, 0) > 0 for a in ACHIEVEMENTS] for ach in achievements])  # (n, 22)
+    rates = 100.0 * unlocked.mean(axis=0)
+    returns_arr, lengths_arr = np.asarray(returns, np.float64), np.asarray(lengths, np.float64)
+    return CrafterSummary(
+        n_episodes=n,
+        mean_return=float(returns_arr.mean()),
+        std_return=float(returns_arr.std()),
+        mean_length=float(lengths_arr.mean()),
+        std_length=float(lengths_arr.std()),
+        success_rates_percent={a: float(r) for a, r in zip(ACHIEVEMENTS, rates, strict=True)},
+        crafter_score_percent=crafter_score(rates),
+    )

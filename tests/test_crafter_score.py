@@ -1,0 +1,65 @@
+"""The Crafter score formula, checked against the committed random-agent baseline."""
+
+import json
+import math
+from pathlib import Path
+
+import crafter.constants
+import pytest
+
+from deltasim.eval.crafter_score import ACHIEVEMENTS, crafter_score, summarize
+
+BASELINE = Path(__file__).resolve().parents[1] / "benchmarks" / "baselines" / "crafter_random_1000.json"
+
+
+def _baseline() -> dict:
+    return json.loads(BASELINE.read_text())
+
+
+def test_achievement_list_matches_crafter():
+    assert ACHIEVEMENTS == tuple(sorted(crafter.constants.achievements))
+
+
+def test_score_formula_hand_values():
+    assert crafter_score([0.0] * 22) == pytest.approx(0.0)
+    assert crafter_score([100.0] * 22) == pytest.approx(100.0)
+    # One achievement at 100 %, the rest 0: exp(ln(101)/22) - 1.
+    rates = [0.0] * 21 + [100.0]
+    assert crafter_score(rates) == pytest.approx(math.exp(math.log(101) / 22) - 1)
+
+
+def test_score_rejects_bad_input():
+    with pytest.raises(ValueError, match="22"):
+        crafter_score([1.0] * 21)
+    with pytest.raises(ValueError, match="missing"):
+        crafter_score({"wake_up": 50.0})
+    with pytest.raises(ValueError, match="percentages"):
+        crafter_score([150.0] * 22)
+
+
+def test_summary_recomputes_random_baseline():
+    data = _baseline()
+    episodes = data["episodes"]
+    summary = summarize(
+        [e["return_"] for e in episodes],
+        [e["length"] for e in episodes],
+        [e["achievements_count"] for e in episodes],
+    )
+    expected = data["summary"]
+    assert summary.n_episodes == expected["n_episodes"]
+    assert summary.mean_return == pytest.approx(expected["mean_return"])
+    assert summary.std_return == pytest.approx(expected["std_return"])
+    assert summary.mean_length == pytest.approx(expected["mean_length"])
+    assert summary.std_length == pytest.approx(expected["std_length"])
+    for name in ACHIEVEMENTS:
+        assert summary.success_rates_percent[name] == pytest.approx(expected["success_rates_percent"][name])
+    assert summary.crafter_score_percent == pytest.approx(expected["crafter_score_percent"], rel=1e-9)
+    assert "Crafter score" in summary.format()
+
+
+def test_summary_counts_unlocks_not_counts():
+    # An achievement unlocked 5 times in one episode counts once.
+    summary = summarize([1.0, 0.0], [10, 20], [{"wake_up": 5}, {}])
+    assert summary.success_rates_percent["wake_up"] == pytest.approx(50.0)
+    with pytest.raises(ValueError, match="unknown"):
+        summarize([1.0], [1], [{"fly": 1}])
