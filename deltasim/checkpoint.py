@@ -116,20 +116,27 @@ def save_checkpoint(
     return path
 
 
-def read_metadata(path: str | Path) -> dict[str, str]:
-    """The safetensors metadata of `path`, without loading tensors."""
+def read_json_header(path: str | Path) -> dict[str, Any]:
+    """The JSON header of a safetensors file (tensor index and `__metadata__`), without loading tensors."""
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path}: checkpoint file not found")
+        raise CheckpointError(f"{path}: file not found")
     try:
         with open(path, "rb") as f:
             header_len = int.from_bytes(f.read(8), "little")
             if header_len <= 0 or header_len > 100_000_000:
                 raise ValueError("bad header length")
-            header = json.loads(f.read(header_len))
+            return json.loads(f.read(header_len))
     except (ValueError, OSError) as err:
-        raise CheckpointError(f"{path}: not a safetensors checkpoint ({err})") from err
-    metadata = header.get("__metadata__") or {}
+        raise CheckpointError(f"{path}: not a safetensors file ({err})") from err
+
+
+def read_metadata(path: str | Path) -> dict[str, str]:
+    """The validated deltasim metadata of checkpoint `path`, without loading tensors."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint file not found")
+    metadata = read_json_header(path).get("__metadata__") or {}
     if metadata.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a deltasim checkpoint (format {metadata.get('format')!r})")
     if metadata.get("format_version") != str(FORMAT_VERSION):

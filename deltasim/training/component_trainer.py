@@ -1,0 +1,98 @@
+"""One optimisation step of one component: the tokenizer or the world model.
+
+Both share AdamW with the decay split, bf16 autocast, gradient clipping and the logged gradient norm; they
+differ only in the loss. The Dyna loop and the standalone world-model stage drive the same trainers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+from deltasim.config import OptimConfig
+from deltasim.data.sampler import Batch
+from deltasim.training.optim import autocast, make_adamw, optimizer_step
+
+
+@dataclass
+class StepResult:
+    """What one update reports."""
+
+    loss: float
+    """Total weighted loss."""
+    grad_norm: float
+    """Gradient norm before clipping."""
+    metrics: dict[str, float] = field(default_factory=dict)
+    """Loss terms and component metrics, as floats."""
+
+
+def _floats(losses) -> dict[str, float]:
+    """Loss terms (the dataclass's tensor fields) and its metrics dict, as plain floats."""
+    out = {}
+    for name, value in vars(losses).items():
+        if isinstance(value, torch.Tensor) and value.numel() == 1:
+            out[name] = float(value.detach())
+        elif name == "metrics":
+            out.update({k: float(v) for k, v in value.items()})
+    return out
+
+
+class ComponentTrainer:
+    """Owns a module's optimizer; subclasses say how a batch becomes a loss."""
+
+    def __init__(self, module: nn.Module, config: OptimConfig, device: torch.device, bf16: bool) -> None:
+        self.module = module
+        self.config = config
+        self.device = device
+        self.bf16 = bf16
+        self.optimizer = make_adamw(module, config)
+        self.steps = 0
+
+    def losses(self, batch: Batch):
+        """The component's typed loss output for a batch already on the device."""
+        raise NotImplementedError
+
+    def train_step(self, batch: Batch) -> StepResult:
+        """One update on `batch`."""
+        self.module.train()
+        batch = batch.to(self.device)
+        with autocast(self.device, self.bf16):
+            losses = self.losses(batch)
+        norm = optimizer_step(losses.total, self.module, self.optimizer, self.config.grad_clip)
+        self.steps += 1
+        self.module.eval()
+        return StepResult(loss=float(losses.total.detach()), grad_norm=norm, metrics=_floats(losses))
+
+    @torch.no_grad()
+    def eval_losses(self, batch: Batch) -> dict[str, float]:
+        """Loss terms and metrics on `batch` in eval mode (fp32, no codebook update)."""
+        self.module.eval()
+        return _floats(self.losses(batch.to(self.device)))
+
+
+class TokenizerTrainer(ComponentTrainer):
+    """Trains a `DeltaTokenizer` (or the IRIS ablation) on real transitions."""
+
+    def losses(self, batch: Batch):
+        return self.module.compute_loss(batch.float_frames(), batch.actions, batch.mask)
+
+
+class WorldModelTrainer(ComponentTrainer):
+    """Trains the transformer world model on tokens from a frozen tokenizer."""
+
+    def __init__(
+        self, world_model: nn.Module, tokenizer: nn.Module, config: OptimConfig, device, bf16
+    ) -> None:
+        super().__init__(world_model, config, device, bf16)
+        self.tokenizer = tokenizer
+
+    def losses(self, batch: Batch):
+        frames = batch.float_frames()  # (B, T, 3, 64, 64)
+        self.tokenizer.eval()
+        with torch.no_grad():
+            tokens = self.tokenizer.burn_in(frames, batch.actions[:, :-1])  # (B, T-1, K)
+        return self.module.compute_loss(
+            frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens
+        )

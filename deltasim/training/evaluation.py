@@ -1,0 +1,96 @@
+"""Held-out evaluation of the tokenizer and the world model, and the reconstruction grid PNG.
+
+Tokenizer: L2 and worst-pixel squared error of clamped reconstructions of real transitions, codebook usage
+(share of codes used) and code entropy in bits. World model: its loss terms and metrics in eval mode
+(next-token CE, reward CE, termination accuracy, ...).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from einops import rearrange
+from PIL import Image
+
+from deltasim.data.sampler import Batch, SegmentSampler
+from deltasim.training.component_trainer import WorldModelTrainer
+
+
+def real_transitions(batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(prev (N,3,64,64), action (N,), next (N,3,64,64)) for the transitions whose two frames are real."""
+    frames = batch.float_frames()
+    valid = batch.mask[:, :-1] & batch.mask[:, 1:]  # (B, T-1)
+    return frames[:, :-1][valid], batch.actions[:, :-1][valid], frames[:, 1:][valid]
+
+
+@torch.no_grad()
+def tokenizer_metrics(tokenizer, batches: list[Batch]) -> dict[str, float]:
+    """L2, worst-pixel error, codebook usage and entropy over the real transitions of `batches`."""
+    tokenizer.eval()
+    sq_sum, n_elems, worst, ids_all = 0.0, 0, [], []
+    for batch in batches:
+        prev, action, nxt = real_transitions(batch)
+        if len(prev) == 0:
+            continue
+        encoding = tokenizer.encode(prev, action, nxt)
+        recon = tokenizer.decode(prev, action, encoding.q, clamp=True)
+        err = (recon - nxt) ** 2  # (N, 3, 64, 64)
+        sq_sum += float(err.sum())
+        n_elems += err.numel()
+        worst.append(err.flatten(1).max(dim=1).values)
+        ids_all.append(encoding.ids.flatten())
+    if not ids_all:
+        return {}
+    ids = torch.cat(ids_all)
+    counts = torch.bincount(ids, minlength=tokenizer.vocab_size).double()
+    probs = counts / counts.sum()
+    nonzero = probs[probs > 0]
+    return {
+        "l2": sq_sum / n_elems,
+        "max_pixel_error": float(torch.cat(worst).mean()),
+        "codebook_usage": float((counts > 0).double().mean()),
+        "codebook_entropy_bits": float(-(nonzero * nonzero.log2()).sum()),
+    }
+
+
+@torch.no_grad()
+def world_model_metrics(trainer: WorldModelTrainer, batches: list[Batch]) -> dict[str, float]:
+    """The world model's eval-mode loss terms and metrics, averaged over `batches`."""
+    sums: dict[str, float] = defaultdict(float)
+    for batch in batches:
+        for key, value in trainer.eval_losses(batch).items():
+            sums[key] += value
+    return {key: value / len(batches) for key, value in sums.items()}
+
+
+def heldout_batches(
+    sampler: SegmentSampler, n_batches: int, batch_size: int, seq_len: int, device: torch.device
+) -> list[Batch]:
+    """A fixed set of evaluation batches (no visit counts updated)."""
+    return [
+        sampler.sample("world_model", batch_size, seq_len, update_counts=False).to(device)
+        for _ in range(n_batches)
+    ]
+
+
+@torch.no_grad()
+def save_reconstruction_grid(tokenizer, batch: Batch, path: str | Path, max_columns: int = 8) -> Path:
+    """PNG with rows original / reconstruction / error (255 - |diff|) for up to `max_columns` transitions."""
+    tokenizer.eval()
+    prev, action, nxt = real_transitions(batch)
+    prev, action, nxt = prev[:max_columns], action[:max_columns], nxt[:max_columns]
+    recon = tokenizer.decode(prev, action, tokenizer.encode(prev, action, nxt).q, clamp=True)
+    original = (nxt * 255).round().to(torch.uint8)
+    rebuilt = (recon * 255).round().to(torch.uint8)
+    error = 255 - (original.int() - rebuilt.int()).abs().to(torch.uint8)
+    grid = torch.stack([original, rebuilt, error])  # (3 rows, N, 3, 64, 64)
+    image = rearrange(grid, "r n c h w -> (r h) (n w) c").cpu().numpy()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.ascontiguousarray(image)).resize(
+        (image.shape[1] * 2, image.shape[0] * 2), Image.NEAREST
+    ).save(path)
+    return path

@@ -1,0 +1,69 @@
+"""Optimisation helpers shared by every trainer: AdamW with a minGPT-style decay split, bf16 autocast.
+
+Weight decay applies to Linear (and Conv1d) weights only; convolutions, norms, embeddings and biases get none,
+as in the reference system (facts sheet 5.2).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import torch
+from torch import nn
+
+from deltasim.config import OptimConfig
+
+
+def decay_split(module: nn.Module) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
+    """(parameters that get weight decay, parameters that do not)."""
+    decay, no_decay, seen = [], [], set()
+    for sub in module.modules():
+        for name, param in sub.named_parameters(recurse=False):
+            if not param.requires_grad or id(param) in seen:
+                continue
+            seen.add(id(param))
+            if name == "weight" and isinstance(sub, nn.Linear | nn.Conv1d):
+                decay.append(param)
+            else:
+                no_decay.append(param)
+    return decay, no_decay
+
+
+def make_adamw(module: nn.Module, config: OptimConfig) -> torch.optim.AdamW:
+    """AdamW over `module` with decay only on Linear weights."""
+    decay, no_decay = decay_split(module)
+    groups = [
+        {"params": decay, "weight_decay": config.weight_decay},
+        {"params": no_decay, "weight_decay": 0.0},
+    ]
+    return torch.optim.AdamW(groups, lr=config.lr)
+
+
+@contextlib.contextmanager
+def autocast(device: torch.device | str, enabled: bool) -> Iterator[None]:
+    """bf16 autocast on CPU or CUDA when `enabled`; a no-op context otherwise."""
+    device_type = torch.device(device).type
+    if enabled and device_type in ("cpu", "cuda"):
+        with torch.autocast(device_type=device_type, dtype=torch.bfloat16):
+            yield
+    else:
+        yield
+
+
+def optimizer_step(
+    loss: torch.Tensor, module: nn.Module, optimizer: torch.optim.Optimizer, grad_clip: float
+) -> float:
+    """Backward, clip the gradient norm, step; returns the pre-clip gradient norm."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(module.parameters(), grad_clip)
+    optimizer.step()
+    return float(norm)
+
+
+def resolve_device(device: str) -> torch.device:
+    """'auto' -> CUDA when available, else CPU; anything else is passed to torch.device."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)

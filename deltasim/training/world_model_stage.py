@@ -1,0 +1,250 @@
+"""World-model training as its own stage: episode store in, safetensors checkpoint out.
+
+The tokenizer trains first, then the transformer world model on the frozen tokenizer's tokens, both with
+count-based segment sampling. Held-out metrics, a reconstruction grid and a resumable training state are
+written every `eval_every` updates into the run directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import torch
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
+from deltasim.checkpoint import save_checkpoint
+from deltasim.config import DeltaIrisConfig, make_config
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.envs import make_real_env
+from deltasim.models.build import WorldModelComponents, build_components
+from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
+from deltasim.training.evaluation import (
+    heldout_batches,
+    save_reconstruction_grid,
+    tokenizer_metrics,
+    world_model_metrics,
+)
+from deltasim.training.optim import resolve_device
+from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
+
+
+@dataclass
+class WorldModelStageConfig:
+    """Train a tokenizer and world model on an episode store."""
+
+    data: Path
+    """Episode store directory (from `python -m deltasim collect`)."""
+    out: Path = Path("world_model.safetensors")
+    """Checkpoint to write."""
+    preset: Literal["paper", "cpu", "tiny"] | None = None
+    """Model/optimisation preset; default `paper` on CUDA, `cpu` otherwise."""
+    device: str = "auto"
+    """`auto`, `cpu`, `cuda`, `cuda:1`, ..."""
+    tokenizer_steps: int | None = None
+    """Tokenizer updates (default: the preset's first-epoch steps)."""
+    world_model_steps: int | None = None
+    """World-model updates (default: the preset's first-epoch steps)."""
+    tokenizer_kind: Literal["delta", "iris"] = "delta"
+    """`iris` trains the IRIS-style ablation tokenizer (each frame alone)."""
+    iris_tokens: int = 16
+    """Tokens per frame of the IRIS ablation (16 or 64)."""
+    use_i_tokens: bool = True
+    """False: the world-model ablation without I-tokens."""
+    eval_every: int = 250
+    """Updates between held-out evaluations and saved training states."""
+    eval_batches: int = 4
+    """Held-out batches per evaluation."""
+    log_every: int = 10
+    """Updates between TensorBoard scalars."""
+    seed: int = 0
+    """Seed for torch, numpy and the sampler."""
+    run_dir: Path | None = None
+    """TensorBoard logs, PNGs, eval JSON and training state; default `<out>.run/`."""
+    resume: bool = False
+    """Continue from the training state in `run_dir`."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    def resolved_run_dir(self) -> Path:
+        """The run directory actually used."""
+        return self.run_dir or self.out.with_name(self.out.name + ".run")
+
+
+def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torch.device) -> DeltaIrisConfig:
+    """The preset for `device`, adapted to the env's action count and the ablation flags."""
+    config = make_config(stage.preset or ("paper" if device.type == "cuda" else "cpu"), env_id=env_id)
+    env = make_real_env(env_id)
+    num_actions = int(env.action_space.n)
+    env.close()
+    config.tokenizer.num_actions = config.world_model.num_actions = num_actions
+    config.tokenizer.kind = stage.tokenizer_kind
+    if stage.tokenizer_kind == "iris":
+        config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
+    config.world_model.use_i_tokens = stage.use_i_tokens
+    return config
+
+
+class WorldModelStage:
+    """The training run: models, trainers, samplers, logging, state. `run()` does the work."""
+
+    def __init__(self, stage: WorldModelStageConfig) -> None:
+        self.stage = stage
+        self.device = resolve_device(stage.device)
+        self.store = EpisodeStore.open(stage.data)
+        self.config = resolve_model_config(stage, self.store.env_id, self.device)
+        torch.manual_seed(stage.seed)
+        self.components: WorldModelComponents = build_components(self.config).to(self.device)
+        bf16 = self.config.autocast_bf16
+        self.tok_trainer = TokenizerTrainer(
+            self.components.tokenizer, self.config.tokenizer_optim, self.device, bf16
+        )
+        self.wm_trainer = WorldModelTrainer(
+            self.components.world_model,
+            self.components.tokenizer,
+            self.config.world_model_optim,
+            self.device,
+            bf16,
+        )
+        self.sampler = SegmentSampler(self.store, "train", alpha=self.config.sampler.alpha, seed=stage.seed)
+        split = "test" if self.store.num_episodes("test") > 0 else "train"
+        if split == "train":
+            print(f"warning: {stage.data} has no test episodes; held-out metrics use training episodes")
+        self.eval_split = split
+        self.run_dir = stage.resolved_run_dir()
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.state_path = self.run_dir / "train_state.safetensors"
+        self.history: list[dict] = []
+        self.wall_s = 0.0
+        if stage.resume and self.state_path.exists():
+            self._load_state()
+        elif stage.resume:
+            print(f"no training state at {self.state_path}; starting fresh")
+        (self.run_dir / "config.json").write_text(
+            json.dumps(
+                {"stage": dataclasses.asdict(stage), "model": json.loads(self.config.to_json())},
+                indent=1,
+                default=str,
+            )
+        )
+
+    @property
+    def planned(self) -> tuple[int, int]:
+        """(tokenizer updates, world-model updates) of the whole run."""
+        s = self.stage
+        tok = (
+            s.tokenizer_steps
+            if s.tokenizer_steps is not None
+            else self.config.tokenizer_optim.steps_first_epoch
+        )
+        wm = (
+            s.world_model_steps
+            if s.world_model_steps is not None
+            else self.config.world_model_optim.steps_first_epoch
+        )
+        return tok, wm
+
+    def _trainers(self) -> dict[str, ComponentTrainer]:
+        return {"tokenizer": self.tok_trainer, "world_model": self.wm_trainer}
+
+    def _save_state(self) -> None:
+        extra = {
+            "steps": {name: t.steps for name, t in self._trainers().items()},
+            "sampler": self.sampler.state_dict(),
+            "rng": rng_state(),
+            "history": self.history,
+            "wall_s": self.wall_s,
+        }
+        optimizers = {name: t.optimizer for name, t in self._trainers().items()}
+        save_training_state(self.state_path, optimizers, extra, modules=self.components.modules())
+
+    def _load_state(self) -> None:
+        optimizers = {name: t.optimizer for name, t in self._trainers().items()}
+        extra = load_training_state(self.state_path, optimizers, modules=self.components.modules())
+        for name, trainer in self._trainers().items():
+            trainer.steps = extra["steps"][name]
+        self.sampler.load_state_dict(extra["sampler"])
+        set_rng_state(extra["rng"])
+        self.history, self.wall_s = extra["history"], extra["wall_s"]
+        print(f"resumed from {self.state_path} at steps {extra['steps']}")
+
+    def evaluate(self) -> dict[str, float]:
+        """Held-out metrics on a fixed set of segments; also writes the reconstruction grid."""
+        sampler = SegmentSampler(self.store, self.eval_split, alpha=0.0, seed=12345)
+        optim = self.config.world_model_optim
+        batches = heldout_batches(
+            sampler, self.stage.eval_batches, optim.batch_size, optim.seq_len, self.device
+        )
+        metrics = {
+            f"tokenizer/{k}": v for k, v in tokenizer_metrics(self.components.tokenizer, batches).items()
+        }
+        if self.wm_trainer.steps > 0:
+            wm = world_model_metrics(self.wm_trainer, batches)
+            metrics.update({f"world_model/{k}": v for k, v in wm.items()})
+        save_reconstruction_grid(self.components.tokenizer, batches[0], self.run_dir / "reconstructions.png")
+        return metrics
+
+    def _checkpoint(self, path: Path) -> None:
+        provenance = {
+            "data": str(self.stage.data),
+            "train_frames": self.store.num_frames("train"),
+            "train_episodes": self.store.num_episodes("train"),
+            "tokenizer_steps": self.tok_trainer.steps,
+            "world_model_steps": self.wm_trainer.steps,
+            "wall_s": round(self.wall_s, 1),
+            "eval": self.history[-1] if self.history else {},
+        }
+        save_checkpoint(path, self.config, self.components.modules(), provenance=provenance)
+
+    def run(self) -> Path:
+        """Train the remaining updates, evaluate, and write the checkpoint; returns its path."""
+        tok_total, wm_total = self.planned
+        writer = SummaryWriter(str(self.run_dir / "tensorboard"))
+        plan = [("tokenizer", self.tok_trainer, tok_total), ("world_model", self.wm_trainer, wm_total)]
+        done = self.tok_trainer.steps + self.wm_trainer.steps
+        bar = tqdm(
+            total=tok_total + wm_total, initial=done, disable=not self.stage.progress, desc="world model"
+        )
+        for name, trainer, total in plan:
+            optim = trainer.config
+            while trainer.steps < total:
+                start = time.perf_counter()
+                batch = self.sampler.sample(name, optim.batch_size, optim.seq_len)
+                result = trainer.train_step(batch)
+                self.wall_s += time.perf_counter() - start
+                done += 1
+                bar.update(1)
+                bar.set_postfix({name: f"{result.loss:.4f}"})
+                if trainer.steps % self.stage.log_every == 0:
+                    writer.add_scalar(f"train/{name}/loss", result.loss, done)
+                    writer.add_scalar(f"train/{name}/grad_norm", result.grad_norm, done)
+                    for key, value in result.metrics.items():
+                        writer.add_scalar(f"train/{name}/{key}", value, done)
+                if trainer.steps % self.stage.eval_every == 0 or trainer.steps == total:
+                    self._evaluate_and_save(writer, done)
+        bar.close()
+        if not self.history or self.history[-1]["step"] != done:
+            self._evaluate_and_save(writer, done)
+        writer.close()
+        self._checkpoint(self.stage.out)
+        return self.stage.out
+
+    def _evaluate_and_save(self, writer: SummaryWriter, step: int) -> None:
+        metrics = self.evaluate()
+        for key, value in metrics.items():
+            writer.add_scalar(f"eval/{key}", value, step)
+        self.history.append({"step": step, **metrics})
+        (self.run_dir / "eval.json").write_text(json.dumps(self.history, indent=1))
+        self._save_state()
+        self._checkpoint(self.run_dir / "latest.safetensors")
+
+
+def train_world_model(stage: WorldModelStageConfig) -> Path:
+    """Run the world-model stage described by `stage`; returns the checkpoint path."""
+    return WorldModelStage(stage).run()
