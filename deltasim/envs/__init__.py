@@ -1,0 +1,61 @@
+"""Real environments as Gymnasium envs, built by name: `make_real_env("crafter")`, `make_real_vector_env`.
+
+Names are looked up in two registries: exact names (`"crafter"`) and prefixed families
+(`"atari:<Game>"`, e.g. `"atari:Breakout"`), so a new env is one entry in a dict.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium
+
+from deltasim.envs.vector import make_real_vector_env, spawn_env_seeds
+
+
+def _make_crafter(**kwargs: Any) -> gymnasium.Env:
+    from deltasim.envs.crafter import CrafterEnv
+
+    return CrafterEnv(**kwargs)
+
+
+def _make_atari(game: str, **kwargs: Any) -> gymnasium.Env:
+    raise NotImplementedError(
+        f"Atari env 'atari:{game}' is not implemented yet (planned in deltasim/envs/atari.py: "
+        "64x64 RGB, frame skip 4, no sticky actions); only 'crafter' is available now"
+    )
+
+
+REAL_ENVS: dict[str, Callable[..., gymnasium.Env]] = {"crafter": _make_crafter}
+"""Exact env name -> factory taking the env's keyword arguments."""
+
+REAL_ENV_FAMILIES: dict[str, Callable[..., gymnasium.Env]] = {"atari": _make_atari}
+"""Prefix of `"<prefix>:<variant>"` names -> factory taking the variant then keyword arguments."""
+
+
+def known_env_names() -> list[str]:
+    """The accepted names: exact names and `<family>:<Variant>` patterns."""
+    return sorted(REAL_ENVS) + [f"{family}:<Game>" for family in sorted(REAL_ENV_FAMILIES)]
+
+
+def make_real_env(name: str, **kwargs: Any) -> gymnasium.Env:
+    """Build one real environment by name (`"crafter"`, later `"atari:Breakout"`); kwargs go to the env."""
+    if name in REAL_ENVS:
+        return REAL_ENVS[name](**kwargs)
+    family, sep, variant = name.partition(":")
+    if sep and family in REAL_ENV_FAMILIES:
+        if not variant:
+            raise ValueError(f"env name {name!r} lacks the variant after ':' (e.g. 'atari:Breakout')")
+        return REAL_ENV_FAMILIES[family](variant, **kwargs)
+    raise ValueError(f"unknown env name {name!r}; known names: {', '.join(known_env_names())}")
+
+
+__all__ = [
+    "REAL_ENVS",
+    "REAL_ENV_FAMILIES",
+    "known_env_names",
+    "make_real_env",
+    "make_real_vector_env",
+    "spawn_env_seeds",
+]

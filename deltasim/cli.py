@@ -1,0 +1,94 @@
+"""`python -m deltasim <command>`: one dataclass per subcommand, parsed with tyro.
+
+Add a command by writing a dataclass with a docstring, documented fields and a `run() -> int` method,
+and adding it to `COMMANDS`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import tyro
+
+
+@dataclass
+class Collect:
+    """Collect random-policy experience from a real env into an episode store and print its Crafter score."""
+
+    out: Path
+    """Episode store folder (created if absent; an existing store is appended to)."""
+    env: str = "crafter"
+    """Real env name (see deltasim.envs.known_env_names)."""
+    steps: int = 10_000
+    """Real env steps to collect, all envs together (rounded up to a multiple of --num-envs)."""
+    num_envs: int = 4
+    """Envs stepped in lock-step."""
+    split: Literal["train", "test"] = "train"
+    """Store split to write to."""
+    seed: int = 0
+    """Seed of the env worlds and of the policy."""
+    vectorization: Literal["sync", "async"] = "sync"
+    """`sync`: envs in this process; `async`: one worker process per env."""
+    epsilon: float = 1.0
+    """Probability of a uniform random action; below 1 needs an agent, which this command has not yet."""
+    length: int | None = None
+    """Episode length limit (env default if unset: 10000 for Crafter)."""
+    progress: bool = True
+    """Show a progress bar."""
+    report_json: Path | None = None
+    """Also write the collection report as JSON to this file."""
+
+    def run(self) -> int:
+        """Collect, print the report; returns the exit code."""
+        from deltasim.data.collector import Collector
+        from deltasim.data.policies import RandomPolicy
+        from deltasim.data.store import EpisodeStore
+        from deltasim.envs import make_real_vector_env
+
+        if self.steps <= 0 or self.num_envs <= 0:
+            raise SystemExit(f"--steps and --num-envs must be positive, got {self.steps} and {self.num_envs}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise SystemExit(f"--epsilon must be in [0, 1], got {self.epsilon}")
+        if self.epsilon < 1.0:
+            raise SystemExit(
+                f"--epsilon {self.epsilon} < 1 needs an agent to follow; collect supports only random "
+                "actions (epsilon 1.0) for now"
+            )
+        env_kwargs = {} if self.length is None else {"length": self.length}
+        envs = make_real_vector_env(
+            self.env, self.num_envs, seed=self.seed, vectorization_mode=self.vectorization, **env_kwargs
+        )
+        try:
+            frame_shape = tuple(envs.single_observation_space.shape)
+            store = EpisodeStore.create(self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape)
+            policy = RandomPolicy(int(envs.single_action_space.n), seed=self.seed)
+            report = Collector(envs, store, split=self.split).collect(
+                policy, num_steps=self.steps, progress=self.progress
+            )
+        finally:
+            envs.close()
+        print(report.format())
+        print(
+            f"store {self.out}: {store.num_episodes(self.split)} episodes, "
+            f"{store.num_frames(self.split)} frames in split {self.split!r}"
+        )
+        if self.report_json is not None:
+            self.report_json.parent.mkdir(parents=True, exist_ok=True)
+            self.report_json.write_text(json.dumps(report.to_dict(), indent=1))
+        return 0
+
+
+COMMANDS: dict[str, type] = {"collect": Collect}
+"""Subcommand name -> its dataclass (with a `run() -> int` method)."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse `argv` (default: sys.argv[1:]) into a subcommand and run it; returns the exit code."""
+    command = tyro.extras.subcommand_cli_from_dict(
+        COMMANDS, prog="python -m deltasim", args=None if argv is None else list(argv)
+    )
+    return command.run()

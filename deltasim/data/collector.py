@@ -1,0 +1,246 @@
+"""Collect real experience from a vector env into an `EpisodeStore`, losing nothing between calls.
+
+The vector env must autoreset in SAME_STEP mode (what `make_real_vector_env` builds): then every
+`step()` is a real transition for every env, and the final info of an ended episode comes in
+`info["final_info"]`. Each env's transitions are buffered; an ended episode is written to the store
+as complete. When `collect()` returns, every episode still running is written as *incomplete*; its id
+is kept, so the next `collect()` continues the same episode and rewrites it under the same id.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from tqdm.auto import tqdm
+
+from deltasim.data.episode import Episode
+from deltasim.data.policies import Policy, reset_policy
+from deltasim.data.store import EpisodeStore
+from deltasim.eval.crafter_score import ACHIEVEMENTS, CrafterSummary, summarize
+
+
+@dataclass
+class CollectionReport:
+    """What one `collect()` call did. Per-episode lists cover the episodes that *finished* in the call."""
+
+    steps: int
+    """Real env transitions taken (all envs together)."""
+    episodes: int
+    """Episodes finished (terminated or truncated) during the call."""
+    returns: list[float] = field(default_factory=list)
+    """Undiscounted return of each finished episode (including steps taken in earlier calls)."""
+    lengths: list[int] = field(default_factory=list)
+    """Length of each finished episode."""
+    achievements: list[dict[str, int]] = field(default_factory=list)
+    """Final cumulative achievement counts of each finished episode."""
+    episode_ids: list[int] = field(default_factory=list)
+    """Store ids of the finished episodes."""
+    in_progress_ids: list[int] = field(default_factory=list)
+    """Store ids of the episodes written incomplete at the end of the call."""
+    seconds: float = 0.0
+    """Wall-clock duration of the call."""
+    summary: CrafterSummary | None = None
+    """Crafter-score summary of the finished episodes (None if none finished)."""
+
+    @property
+    def steps_per_second(self) -> float:
+        """Collection throughput."""
+        return self.steps / self.seconds if self.seconds > 0 else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict."""
+        return {
+            "steps": self.steps,
+            "episodes": self.episodes,
+            "returns": self.returns,
+            "lengths": self.lengths,
+            "achievements": self.achievements,
+            "episode_ids": self.episode_ids,
+            "in_progress_ids": self.in_progress_ids,
+            "seconds": self.seconds,
+            "summary": None if self.summary is None else self.summary.to_dict(),
+        }
+
+    def format(self) -> str:
+        """A printable report."""
+        head = (
+            f"collected {self.steps} steps in {self.seconds:.1f} s ({self.steps_per_second:.0f} steps/s); "
+            f"{self.episodes} episodes finished, {len(self.in_progress_ids)} in progress"
+        )
+        if self.summary is None:
+            return head + "\n(no finished episode to score)"
+        return head + "\n" + self.summary.format()
+
+
+@dataclass
+class _Running:
+    """The buffered transitions of one env's current episode."""
+
+    frames: list[np.ndarray] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    achievements: dict[str, int] = field(default_factory=dict)
+    episode_id: int | None = None
+
+    def episode(self, terminated: bool = False, truncated: bool = False) -> Episode:
+        n = len(self.actions)
+        end = np.zeros(n, dtype=bool)
+        term, trunc = end.copy(), end.copy()
+        if n:
+            term[-1], trunc[-1] = terminated, truncated
+        return Episode.from_arrays(
+            frames=np.stack(self.frames),  # (T, H, W, C)
+            actions=self.actions,
+            rewards=self.rewards,
+            terminated=term,
+            truncated=trunc,
+            achievements=self.achievements,
+        )
+
+
+def _achievements(vector: np.ndarray) -> dict[str, int]:
+    return {name: int(count) for name, count in zip(ACHIEVEMENTS, vector, strict=True)}
+
+
+class Collector:
+    """Steps a SAME_STEP-autoreset vector env with a policy and writes every transition to `store`.
+
+    The env is reset on the first `collect()` only; later calls continue the running episodes.
+    `policy.reset(indices)` (if defined) is called for all envs at the start of each call and for
+    each env whose episode ends (it has just started a new one).
+    """
+
+    def __init__(
+        self, vector_env: gymnasium.vector.VectorEnv, store: EpisodeStore, split: str = "train"
+    ) -> None:
+        mode = vector_env.metadata.get("autoreset_mode")
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                "Collector needs a vector env with autoreset_mode SAME_STEP "
+                f"(make_real_vector_env builds one), got {mode!r}"
+            )
+        self.env = vector_env
+        self.store = store
+        self.split = split
+        self.num_envs = vector_env.num_envs
+        self._obs: np.ndarray | None = None  # (N, H, W, C) current observation of each env
+        self._running = [_Running() for _ in range(self.num_envs)]
+        self.total_steps = 0
+        """Real transitions collected over all calls."""
+
+    def collect(
+        self,
+        policy: Policy,
+        num_steps: int | None = None,
+        num_episodes: int | None = None,
+        progress: bool = True,
+    ) -> CollectionReport:
+        """Collect until `num_steps` real transitions (rounded up to a multiple of `num_envs`) or
+        `num_episodes` finished episodes, whichever comes first; at least one must be given."""
+        if num_steps is None and num_episodes is None:
+            raise ValueError("Collector.collect: give num_steps, num_episodes or both")
+        if (num_steps is not None and num_steps <= 0) or (num_episodes is not None and num_episodes <= 0):
+            raise ValueError(f"Collector.collect: limits must be positive, got {num_steps=}, {num_episodes=}")
+        start = time.perf_counter()
+        if self._obs is None:
+            self._obs, info = self.env.reset()
+            for i, run in enumerate(self._running):
+                run.achievements = self._info_achievements(info, i)
+        reset_policy(policy, np.arange(self.num_envs))
+        report = CollectionReport(steps=0, episodes=0)
+        bar = tqdm(
+            total=num_steps or num_episodes, unit="step" if num_steps else "episode", disable=not progress
+        )
+        try:
+            with bar:
+                while not self._limit_reached(report, num_steps, num_episodes):
+                    ended = self._step(policy, report)
+                    bar.update(self.num_envs if num_steps else ended)
+        finally:  # also on an interrupt: running episodes reach the disk
+            report.in_progress_ids = self._write_in_progress()
+        report.seconds = time.perf_counter() - start
+        if report.episodes:
+            report.summary = summarize(report.returns, report.lengths, report.achievements)
+        return report
+
+    def _write_in_progress(self) -> list[int]:
+        """Write every running episode as incomplete (same id as before, if any); returns their ids."""
+        ids = []
+        for run in self._running:
+            if run.actions:
+                run.episode_id = self.store.put(
+                    run.episode(), split=self.split, episode_id=run.episode_id, complete=False
+                )
+                ids.append(run.episode_id)
+        return ids
+
+    def recent_frames(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The last `n` frames of each env's running episode, for burning in a recurrent policy.
+
+        Returns frames uint8 `(N, n, H, W, C)`, left-padded with zeros, and a bool mask `(N, n)` of real
+        frames.
+        """
+        if self._obs is None:
+            raise RuntimeError("Collector.recent_frames: nothing collected yet")
+        frames = np.zeros((self.num_envs, n, *self._obs.shape[1:]), dtype=np.uint8)
+        mask = np.zeros((self.num_envs, n), dtype=bool)
+        for i, run in enumerate(self._running):
+            tail = run.frames[-n:] if n else []
+            if tail:
+                frames[i, n - len(tail) :] = np.stack(tail)
+                mask[i, n - len(tail) :] = True
+        return frames, mask
+
+    def _limit_reached(
+        self, report: CollectionReport, num_steps: int | None, num_episodes: int | None
+    ) -> bool:
+        if num_steps is not None and report.steps >= num_steps:
+            return True
+        return num_episodes is not None and report.episodes >= num_episodes
+
+    def _step(self, policy: Policy, report: CollectionReport) -> int:
+        obs = self._obs
+        actions = np.asarray(policy(obs), dtype=np.int64)  # (N,)
+        if actions.shape != (self.num_envs,):
+            raise ValueError(f"policy returned actions of shape {actions.shape}, expected ({self.num_envs},)")
+        next_obs, rewards, terminated, truncated, info = self.env.step(actions)
+        report.steps += self.num_envs
+        self.total_steps += self.num_envs
+        ended = []
+        for i, run in enumerate(self._running):
+            run.frames.append(np.array(obs[i], dtype=np.uint8, copy=True))
+            run.actions.append(int(actions[i]))
+            run.rewards.append(float(rewards[i]))
+            if terminated[i] or truncated[i]:
+                run.achievements = self._info_achievements(info["final_info"], i)
+                self._finish(i, bool(terminated[i]), bool(truncated[i]), report)
+                ended.append(i)
+            # after an end, `info` (and the new _Running) belong to the next episode
+            self._running[i].achievements = self._info_achievements(info, i)
+        if ended:
+            reset_policy(policy, ended)
+        self._obs = next_obs
+        return len(ended)
+
+    def _finish(self, i: int, terminated: bool, truncated: bool, report: CollectionReport) -> None:
+        run = self._running[i]
+        episode = run.episode(terminated=terminated, truncated=truncated)
+        episode_id = self.store.put(episode, split=self.split, episode_id=run.episode_id, complete=True)
+        report.episodes += 1
+        report.returns.append(float(np.sum(episode.rewards, dtype=np.float64)))
+        report.lengths.append(len(episode))
+        report.achievements.append(dict(episode.achievements))
+        report.episode_ids.append(episode_id)
+        self._running[i] = _Running()
+
+    @staticmethod
+    def _info_achievements(info: dict[str, Any], i: int) -> dict[str, int]:
+        vector = info.get("achievements_vector")
+        if vector is None:
+            return {}
+        return _achievements(vector[i])

@@ -1,0 +1,95 @@
+"""Acting policies for data collection: a batched callable `policy(obs) -> actions`.
+
+A policy takes a batch of observations uint8 `(N, H, W, C)` and returns int64 actions `(N,)`. It may
+define `reset(env_indices)`, which the collector calls when those envs start a new episode (and for
+all envs at the start of each `collect()` call), so recurrent policies can clear their state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A batched policy: uint8 observations `(N, H, W, C)` -> int64 actions `(N,)`."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions for a batch of observations."""
+        ...
+
+
+def reset_policy(policy: Policy, env_indices: Sequence[int] | np.ndarray) -> None:
+    """Call `policy.reset(env_indices)` if the policy has a reset hook."""
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset(np.asarray(env_indices, dtype=np.int64))
+
+
+class RandomPolicy:
+    """Uniformly random actions, each env drawing independently from one seeded generator."""
+
+    def __init__(self, n_actions: int, seed: int | None = None) -> None:
+        if n_actions <= 0:
+            raise ValueError(f"RandomPolicy: n_actions must be positive, got {n_actions}")
+        self.n_actions = n_actions
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """One uniform action per observation in the batch."""
+        return self.rng.integers(0, self.n_actions, size=len(obs), dtype=np.int64)  # (N,)
+
+    def reset(self, env_indices: np.ndarray) -> None:
+        """Stateless: nothing to reset."""
+
+
+class EpsilonGreedy:
+    """Follow `policy`, but each env independently takes a uniform random action with probability epsilon.
+
+    Every env flips its own coin every step (one coin for the whole batch would make all envs explore
+    at the same steps). `epsilon` is a float or a per-env array `(N,)` in [0, 1]. The wrapped policy is
+    called on every step, even for envs that explore, so a recurrent policy sees every frame.
+    `last_explore` holds the previous call's coin flips, bool `(N,)`.
+    """
+
+    def __init__(
+        self,
+        policy: Policy,
+        epsilon: float | Sequence[float] | np.ndarray,
+        n_actions: int,
+        seed: int | None = None,
+    ) -> None:
+        eps = np.asarray(epsilon, dtype=np.float64)
+        if eps.ndim > 1 or np.any(eps < 0) or np.any(eps > 1) or np.any(np.isnan(eps)):
+            raise ValueError(
+                f"EpsilonGreedy: epsilon must be a float or 1-D array in [0, 1], got {epsilon!r}"
+            )
+        if n_actions <= 0:
+            raise ValueError(f"EpsilonGreedy: n_actions must be positive, got {n_actions}")
+        self.policy = policy
+        self.epsilon = eps
+        self.n_actions = n_actions
+        self.rng = np.random.default_rng(seed)
+        self.last_explore: np.ndarray | None = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The wrapped policy's actions, replaced per env by a random action with probability epsilon."""
+        n = len(obs)
+        if self.epsilon.ndim == 1 and self.epsilon.shape != (n,):
+            raise ValueError(
+                f"EpsilonGreedy: per-env epsilon has shape {self.epsilon.shape}, batch has {n} envs"
+            )
+        greedy = np.asarray(self.policy(obs), dtype=np.int64)  # (N,)
+        if greedy.shape != (n,):
+            raise ValueError(f"EpsilonGreedy: wrapped policy returned shape {greedy.shape}, expected ({n},)")
+        explore = self.rng.random(n) < self.epsilon  # (N,) one coin per env
+        random_actions = self.rng.integers(0, self.n_actions, size=n, dtype=np.int64)  # (N,)
+        self.last_explore = explore
+        return np.where(explore, random_actions, greedy)
+
+    def reset(self, env_indices: np.ndarray) -> None:
+        """Forward to the wrapped policy's reset hook, if any."""
+        reset_policy(self.policy, env_indices)
