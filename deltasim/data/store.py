@@ -1,0 +1,406 @@
+"""Append-only, crash-safe episode store on disk: one safetensors file per episode, lazy reads.
+
+Layout::
+
+    root/deltasim-store.json                 marker: format, version, env_id, frame_shape
+    root/{train,test}/000/000123.safetensors one episode; folder = id // 1000
+
+Each file is a plain safetensors file (no pickle) whose header metadata holds the format version, id, split,
+complete flag and achievements. Writes go to a temporary file in the same folder, are fsynced and then renamed
+over the target, so a killed process never leaves a half-written episode. Only headers are read when a store
+is opened; frames are memory-mapped on demand (a small LRU of open maps), so RAM does not grow with the store.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from deltasim.data.episode import (
+    ARRAY_FIELDS,
+    FIELD_DTYPES,
+    Episode,
+    EpisodeHeader,
+    encode_episode,
+    parse_header,
+    read_header,
+)
+
+STORE_FORMAT = "deltasim-episode-store"
+STORE_VERSION = 1
+MARKER = "deltasim-store.json"
+SPLITS = ("train", "test")
+SUFFIX = ".safetensors"
+_MAX_OPEN_MAPS = 32
+
+
+class StoreError(Exception):
+    """A problem with an episode store or one of its files; the message names the path and the problem."""
+
+
+@dataclass
+class EpisodeInfo:
+    """Index entry of one stored episode (read from its file header only)."""
+
+    id: int
+    split: str
+    length: int
+    complete: bool
+    path: Path
+    achievements: dict[str, int] = field(default_factory=dict)
+
+
+def check_split(split: str) -> str:
+    """Return `split` if it is a known split, else raise ValueError."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+    return split
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, chunks: list) -> None:
+    """Write byte chunks to `path` via a same-folder temp file, fsync and os.replace."""
+    if not path.parent.is_dir():
+        path.parent.mkdir(parents=True)
+        _fsync_dir(path.parent.parent)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            for chunk in chunks:
+                f.write(chunk)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class EpisodeStore:
+    """Episode store rooted at a folder; see the module docstring for the layout and guarantees."""
+
+    def __init__(self, root: Path, marker: dict):
+        """Use `EpisodeStore.create` or `EpisodeStore.open`."""
+        self.root = root
+        self.env_id: str = marker["env_id"]
+        self.frame_shape: tuple[int, ...] = tuple(marker.get("frame_shape", (64, 64, 3)))
+        self.problems: list[str] = []
+        self._infos: dict[int, EpisodeInfo] = {}
+        self._corrupt: dict[int, tuple[Path, str]] = {}
+        self._stats: dict[Path, tuple[int, int]] = {}
+        self._maps: OrderedDict[int, tuple[EpisodeHeader, np.memmap]] = OrderedDict()
+        self._split_cache: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}
+        self._next_id = 0
+        self.generation = 0
+        """Incremented whenever the index changes (a put or a refresh that found changes)."""
+        self.refresh(clean=True)
+
+    @classmethod
+    def create(
+        cls,
+        root: str | Path,
+        env_id: str,
+        exist_ok: bool = False,
+        frame_shape: tuple[int, ...] | None = None,
+    ) -> EpisodeStore:
+        """Create an empty store at `root` (an absent or empty folder); with exist_ok, open an existing one.
+
+        frame_shape is the (H, W, C) of every frame, (64, 64, 3) if None; an existing store must match it.
+        """
+        root = Path(root)
+        if (root / MARKER).exists():
+            if not exist_ok:
+                raise StoreError(f"{root} is already an episode store (pass exist_ok=True to open it)")
+            store = cls.open(root)
+            if store.env_id != env_id:
+                raise StoreError(f"{root} is a store for env {store.env_id!r}, not {env_id!r}")
+            if frame_shape is not None and tuple(frame_shape) != store.frame_shape:
+                raise StoreError(
+                    f"{root} holds frames of shape {store.frame_shape}, not {tuple(frame_shape)}"
+                )
+            return store
+        frame_shape = (64, 64, 3) if frame_shape is None else tuple(int(s) for s in frame_shape)
+        if len(frame_shape) != 3 or min(frame_shape) < 1:
+            raise ValueError(f"frame_shape must be (H, W, C) with positive sizes, got {frame_shape}")
+        if root.exists() and (not root.is_dir() or any(root.iterdir())):
+            raise StoreError(f"{root} exists and is not an empty folder; refusing to turn it into a store")
+        marker = {
+            "format": STORE_FORMAT,
+            "version": STORE_VERSION,
+            "env_id": env_id,
+            "frame_shape": list(frame_shape),
+        }
+        root.mkdir(parents=True, exist_ok=True)
+        for split in SPLITS:
+            (root / split).mkdir(exist_ok=True)
+        _atomic_write(root / MARKER, [json.dumps(marker, indent=2).encode()])
+        return cls(root, marker)
+
+    @classmethod
+    def open(cls, root: str | Path) -> EpisodeStore:
+        """Open an existing store, reading only file headers; StoreError if `root` is not a store."""
+        root = Path(root)
+        marker_path = root / MARKER
+        if not root.is_dir():
+            raise StoreError(
+                f"{root} does not exist or is not a folder, so it is not a deltasim episode store"
+            )
+        if not marker_path.is_file():
+            raise StoreError(f"{root} is not a deltasim episode store (no {MARKER})")
+        try:
+            marker = json.loads(marker_path.read_text())
+            ok = isinstance(marker, dict) and marker.get("format") == STORE_FORMAT and "env_id" in marker
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise StoreError(f"{marker_path} is unreadable or not JSON ({e})") from None
+        if not ok:
+            raise StoreError(f"{marker_path} is not a deltasim episode store marker: {marker!r}")
+        if int(marker.get("version", 0)) > STORE_VERSION:
+            raise StoreError(
+                f"{marker_path} has store version {marker['version']}, newer than {STORE_VERSION}"
+            )
+        return cls(root, marker)
+
+    def path_for(self, episode_id: int, split: str) -> Path:
+        """File path of an episode id in a split."""
+        return self.root / split / f"{episode_id // 1000:03d}" / f"{episode_id:06d}{SUFFIX}"
+
+    def refresh(self, clean: bool = False) -> None:
+        """Rescan the folders: index new or changed files (headers only), drop vanished ones.
+
+        Needed only to see files written by another process; `put` updates the index itself.
+        With `clean`, leftover temp files of dead writers are deleted.
+        """
+        seen: set[Path] = set()
+        changed = False
+        for split in SPLITS:
+            split_dir = self.root / split
+            subdirs = (
+                sorted(e.path for e in os.scandir(split_dir) if e.is_dir()) if split_dir.is_dir() else []
+            )
+            for sub in subdirs:
+                for entry in os.scandir(sub):
+                    path = Path(entry.path)
+                    if entry.name.endswith(".tmp"):
+                        if clean:
+                            self._clean_temp(path)
+                        continue
+                    if not (entry.name.endswith(SUFFIX) and entry.name[: -len(SUFFIX)].isdigit()):
+                        continue
+                    seen.add(path)
+                    stat = entry.stat()
+                    if self._stats.get(path) != (stat.st_mtime_ns, stat.st_size):
+                        self._index_file(path, split, int(entry.name[: -len(SUFFIX)]), stat)
+                        changed = True
+        for path in set(self._stats) - seen:
+            episode_id = int(path.name[: -len(SUFFIX)])
+            self._infos.pop(episode_id, None)
+            self._corrupt.pop(episode_id, None)
+            self._maps.pop(episode_id, None)
+            del self._stats[path]
+            changed = True
+        if changed:
+            self.generation += 1
+
+    def _clean_temp(self, path: Path) -> None:
+        try:
+            pid = int(path.name.rsplit(".", 2)[-2])
+        except (ValueError, IndexError):
+            pid = -1
+        if pid == os.getpid() or (pid > 0 and _pid_alive(pid)):
+            return  # maybe a live writer
+        path.unlink(missing_ok=True)
+
+    def _index_file(self, path: Path, split: str, episode_id: int, stat: os.stat_result) -> None:
+        self._next_id = max(self._next_id, episode_id + 1)
+        self._maps.pop(episode_id, None)
+        self._stats[path] = (stat.st_mtime_ns, stat.st_size)
+        try:
+            header = read_header(path)
+            if header.episode_id != episode_id or header.split != split:
+                raise ValueError(f"header says episode {header.episode_id} of split {header.split!r}")
+            if header.entries["frames"][0][1:] != self.frame_shape:
+                raise ValueError(
+                    f"frame shape {header.entries['frames'][0][1:]} != store's {self.frame_shape}"
+                )
+        except (OSError, ValueError) as e:
+            problem = f"{path}: {e}"
+            if self._corrupt.get(episode_id) != (path, problem):
+                self.problems.append(problem)
+                warnings.warn(f"skipping corrupt episode file {problem}", stacklevel=3)
+            self._corrupt[episode_id] = (path, problem)
+            self._infos.pop(episode_id, None)
+        else:
+            self._infos[episode_id] = EpisodeInfo(
+                episode_id, split, header.length, header.complete, path, header.achievements
+            )
+            self._corrupt.pop(episode_id, None)
+
+    def put(
+        self, episode: Episode, split: str = "train", episode_id: int | None = None, complete: bool = True
+    ) -> int:
+        """Write an episode atomically and return its id.
+
+        episode_id=None allocates a new id. Passing the id of an existing *incomplete* episode replaces it
+        (the collector rewrites an in-progress episode as it grows); complete episodes cannot be replaced.
+        """
+        check_split(split)
+        episode.validate()
+        if len(episode) == 0:
+            raise ValueError("cannot store an empty episode (it needs at least one frame)")
+        if tuple(episode.frames.shape[1:]) != self.frame_shape:
+            raise ValueError(
+                f"frame shape {episode.frames.shape[1:]} does not match the store's {self.frame_shape}"
+            )
+        if episode_id is None:
+            episode_id = self._next_id
+            while self.path_for(episode_id, "train").exists() or self.path_for(episode_id, "test").exists():
+                episode_id += 1  # written by another process since our last scan
+        else:
+            episode_id = int(episode_id)
+            if episode_id < 0:
+                raise ValueError(f"episode_id must be >= 0, got {episode_id}")
+            if episode_id in self._corrupt:
+                raise StoreError(f"cannot replace episode {episode_id}: {self._corrupt[episode_id][1]}")
+            existing = self._infos.get(episode_id)
+            if existing is not None and existing.complete:
+                raise StoreError(f"{existing.path}: episode {episode_id} is complete and cannot be replaced")
+            if existing is not None and existing.split != split:
+                raise StoreError(
+                    f"{existing.path}: episode {episode_id} is in split {existing.split!r}, not {split!r}"
+                )
+            if existing is None and self.path_for(episode_id, split).exists():
+                raise StoreError(
+                    f"{self.path_for(episode_id, split)} exists but is not indexed; call refresh()"
+                )
+        achievements = {str(k): int(v) for k, v in episode.achievements.items()}
+        meta = {
+            "episode_id": str(episode_id),
+            "split": split,
+            "complete": "true" if complete else "false",
+            "env_id": self.env_id,
+            "achievements": json.dumps(achievements),
+        }
+        path = self.path_for(episode_id, split)
+        self._maps.pop(episode_id, None)
+        _atomic_write(path, encode_episode(episode, meta))
+        stat = path.stat()
+        self._stats[path] = (stat.st_mtime_ns, stat.st_size)
+        self._infos[episode_id] = EpisodeInfo(episode_id, split, len(episode), complete, path, achievements)
+        self._next_id = max(self._next_id, episode_id + 1)
+        self.generation += 1
+        return episode_id
+
+    def ids(self, split: str = "train", complete_only: bool = False) -> list[int]:
+        """Sorted ids of the readable episodes of a split."""
+        check_split(split)
+        return sorted(
+            i for i, e in self._infos.items() if e.split == split and (e.complete or not complete_only)
+        )
+
+    def info(self, episode_id: int) -> EpisodeInfo:
+        """Index entry of an episode; StoreError if it is unknown or corrupt."""
+        info = self._infos.get(episode_id)
+        if info is None:
+            if episode_id in self._corrupt:
+                raise StoreError(f"corrupt episode file {self._corrupt[episode_id][1]}")
+            raise StoreError(f"{self.root}: no episode with id {episode_id}")
+        return info
+
+    def episode_lengths(self, split: str = "train") -> tuple[np.ndarray, np.ndarray]:
+        """(ids, lengths) int64 arrays of a split sorted by id; cached until the index changes."""
+        check_split(split)
+        cached = self._split_cache.get(split)
+        if cached is None or cached[0] != self.generation:
+            ids = np.asarray(self.ids(split), dtype=np.int64)
+            lengths = np.asarray([self._infos[int(i)].length for i in ids], dtype=np.int64)
+            cached = (self.generation, ids, lengths)
+            self._split_cache[split] = cached
+        return cached[1], cached[2]
+
+    def _mapped(self, episode_id: int) -> tuple[EpisodeHeader, np.memmap]:
+        """Header and memory map of an episode file, from a small LRU (header parsed from the map itself)."""
+        if episode_id in self._maps:
+            self._maps.move_to_end(episode_id)
+            return self._maps[episode_id]
+        info = self.info(episode_id)
+        try:
+            buf = np.memmap(info.path, dtype=np.uint8, mode="r")
+            header = parse_header(lambda offset, n: buf[offset : offset + n].tobytes(), len(buf))
+        except (OSError, ValueError) as e:
+            raise StoreError(f"cannot read episode file {info.path}: {e}") from None
+        self._maps[episode_id] = (header, buf)
+        while len(self._maps) > _MAX_OPEN_MAPS:
+            self._maps.popitem(last=False)
+        return header, buf
+
+    def read(self, episode_id: int, start: int, stop: int) -> dict[str, np.ndarray]:
+        """Copy of steps [start, stop) of an episode, keyed like the Episode arrays; only that part is read."""
+        length = self.info(episode_id).length
+        if not 0 <= start <= stop <= length:
+            raise ValueError(
+                f"read({episode_id}, {start}, {stop}) out of range for an episode of length {length}"
+            )
+        header, buf = self._mapped(episode_id)
+        if header.length < stop:
+            raise StoreError(f"{self.info(episode_id).path} changed on disk; call refresh()")
+        out = {}
+        for name in ARRAY_FIELDS:
+            shape, offset = header.entries[name]
+            row = int(np.prod(shape[1:], dtype=np.int64)) * FIELD_DTYPES[name].itemsize
+            a = header.data_start + offset + start * row
+            part = buf[a : a + (stop - start) * row].view(FIELD_DTYPES[name])
+            out[name] = np.array(part.reshape((stop - start, *shape[1:])))
+        return out
+
+    def load(self, episode_id: int) -> Episode:
+        """The whole episode in memory; StoreError naming the path if its file is corrupt."""
+        info = self.info(episode_id)
+        return Episode(**self.read(episode_id, 0, info.length), achievements=dict(info.achievements))
+
+    def num_frames(self, split: str = "train") -> int:
+        """Total stored steps of a split."""
+        return int(self.episode_lengths(split)[1].sum())
+
+    def num_episodes(self, split: str = "train") -> int:
+        """Number of readable episodes of a split."""
+        return len(self.episode_lengths(split)[0])
+
+    def close(self) -> None:
+        """Drop all open memory maps (the store stays usable; maps reopen on demand)."""
+        self._maps.clear()
+
+    def __enter__(self) -> EpisodeStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"EpisodeStore({str(self.root)!r}, env_id={self.env_id!r}, train={self.num_episodes('train')} eps/"
+            f"{self.num_frames('train')} frames, test={self.num_episodes('test')} eps)"
+        )
