@@ -1,0 +1,373 @@
+"""The transformer world model over [I_t, a_t, z^1_{t+1}..z^K_{t+1}] blocks (facts sheet 3.1, 3.3, 3.4).
+
+Sequence layout. Each timestep t is one block of `tokens_per_block` = 2 + K tokens: the I-token
+(a continuous CNN embedding of frame x_t, never predicted), the action a_t and the K Δ-tokens of the
+transition t -> t+1. With `use_i_tokens=False` (ablation) a block is [a_t, z^1..z^K] (1 + K tokens).
+Learned absolute positions index the sequence (or the KV cache) and restart at 0 on `cache.reset()`,
+so a context must always start at a block boundary.
+
+Heads (Linear -> ReLU -> Linear on selected positions): the Δ-token head reads the action and the
+first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction inside the block); the
+reward head (two-hot over symlog) and the termination head (2 classes) read the action position.
+
+Masks (fixing reference quirk §9.7): a Δ-token target counts only when both its source frame t and its
+target frame t+1 are real; reward/termination targets count on every real frame (the reward at t is
+the one the action at t earned, valid even on the last real frame of a segment cut mid-episode).
+Padding is also made canonical at the input: padded frames become zeros, padded actions and the tokens
+of transitions that are not real become id 0, so padding content cannot leak into predictions.
+
+Incremental decoding (imagination), all under no_grad with a cache from `new_cache`:
+  1. `prime(cache, frames (B,n+1), actions (B,n), tokens (B,n,K))` resets the cache and feeds
+     [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass (n * tokens_per_block + 1 tokens).
+  2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
+  3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
+  4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
+     [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls.
+  Each step adds `tokens_per_block` tokens; when `cache.tokens_left` is too small, re-prime with the
+  most recent blocks (`prime` with their frames, or their cached I-token embeddings via
+  `frame_embeddings`) — keeping a suffix of the cache in place is invalid with absolute positions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from einops import rearrange
+from torch import nn
+
+from deltasim.config import WorldModelConfig
+from deltasim.models.conv import FrameEncoder
+from deltasim.models.init import init_weights
+from deltasim.models.kv_cache import KVCache
+from deltasim.models.transformer import Transformer
+from deltasim.models.two_hot import TwoHot
+
+FRAME_SHAPE = (3, 64, 64)
+"""(channels, height, width) of an observation frame."""
+
+
+@dataclass
+class WorldModelOutput:
+    """Hidden states and head outputs of a pass over T whole blocks."""
+
+    hidden: torch.Tensor  # (B, T * tokens_per_block, E)
+    logits_tokens: torch.Tensor  # (B, T, K, vocab): block t predicts z^1..z^K of transition t -> t+1
+    logits_rewards: torch.Tensor  # (B, T, reward_bins)
+    logits_ends: torch.Tensor  # (B, T, 2)
+
+
+@dataclass
+class WorldModelLosses:
+    """Weighted loss terms (total = latents + rewards + ends) and detached scalar metrics."""
+
+    total: torch.Tensor
+    latents: torch.Tensor
+    rewards: torch.Tensor
+    ends: torch.Tensor
+    metrics: dict[str, torch.Tensor]
+
+
+@dataclass
+class ActionStepOutput:
+    """What the action position predicts during imagination."""
+
+    hidden: torch.Tensor  # (B, E) transformer output at the action position
+    logits_rewards: torch.Tensor  # (B, reward_bins)
+    logits_ends: torch.Tensor  # (B, 2)
+    logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
+
+
+def make_head(embed_dim: int, out_dim: int) -> nn.Sequential:
+    """Linear(E, E) -> ReLU -> Linear(E, out)."""
+    return nn.Sequential(nn.Linear(embed_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, out_dim))
+
+
+class WorldModel(nn.Module):
+    """Δ-IRIS world model: embeddings, a causal transformer and the token/reward/termination heads."""
+
+    def __init__(self, config: WorldModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        e, k = config.transformer.embed_dim, config.tokens_per_frame
+        self.num_tokens = k
+        self.action_offset = 1 if config.use_i_tokens else 0  # index of the action inside a block
+        self.tokens_per_block = self.action_offset + 1 + k
+        self.max_tokens = self.tokens_per_block * config.transformer.max_blocks
+        if config.use_i_tokens:
+            side = FRAME_SHAPE[1] // 2 ** sum(config.frame_cnn.downsample)
+            if side * side * config.frame_cnn_latent_dim != e:
+                raise ValueError(
+                    f"WorldModelConfig: the I-token CNN gives {side}x{side}x{config.frame_cnn_latent_dim} = "
+                    f"{side * side * config.frame_cnn_latent_dim} values but transformer.embed_dim is {e}; "
+                    "set frame_cnn_latent_dim = embed_dim / (side * side)"
+                )
+            self.frame_cnn = FrameEncoder(FRAME_SHAPE[0], config.frame_cnn_latent_dim, config.frame_cnn)
+            self.frame_norm = nn.LayerNorm(e)
+        self.action_embedding = nn.Embedding(config.num_actions, e)
+        self.token_embedding = nn.Embedding(config.vocab_size, e)
+        self.position_embedding = nn.Embedding(self.max_tokens, e)
+        self.transformer = Transformer(config.transformer)
+        self.head_tokens = make_head(e, config.vocab_size)
+        self.head_rewards = make_head(e, config.reward_bins)
+        self.head_ends = make_head(e, 2)
+        self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
+        self.apply(init_weights)
+
+    # ----------------------------------------------------------------- embeddings
+    def embed_frame(self, frames: torch.Tensor) -> torch.Tensor:
+        """I-tokens: frames (..., 3, 64, 64) float in [0, 1] -> (..., E)."""
+        if not self.config.use_i_tokens:
+            raise RuntimeError("WorldModel.embed_frame: this model was built with use_i_tokens=False")
+        if tuple(frames.shape[-3:]) != FRAME_SHAPE or not frames.is_floating_point():
+            raise ValueError(
+                f"WorldModel: frames must be float (..., 3, 64, 64) in [0, 1], got {frames.dtype} "
+                f"{tuple(frames.shape)}"
+            )
+        lead = frames.shape[:-3]
+        z = self.frame_cnn(frames.reshape(-1, *FRAME_SHAPE))  # (N, c, h, w)
+        z = self.frame_norm(rearrange(z, "n c h w -> n (h w c)"))  # (N, E)
+        return z.reshape(*lead, -1)
+
+    def _blocks(
+        self, frame_emb: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor
+    ) -> torch.Tensor:
+        """Interleave T blocks: I (B,T,E) | None, actions (B,T), tokens (B,T,K) -> (B, T * tpb, E)."""
+        parts = [self.action_embedding(actions).unsqueeze(2), self.token_embedding(tokens)]  # (B,T,1|K,E)
+        if frame_emb is not None:
+            parts.insert(0, frame_emb.unsqueeze(2))
+        return rearrange(torch.cat(parts, dim=2), "b t n e -> b (t n) e")
+
+    def _frame_embeddings(
+        self, frames: torch.Tensor | None, frame_embeddings: torch.Tensor | None, num: int
+    ) -> torch.Tensor | None:
+        """I-tokens (B, num, E) from frames or given embeddings; None without I-tokens."""
+        if not self.config.use_i_tokens:
+            return None
+        if (frames is None) == (frame_embeddings is None):
+            raise ValueError("WorldModel: pass exactly one of frames / frame_embeddings (I-tokens are on)")
+        emb = self.embed_frame(frames) if frame_embeddings is None else frame_embeddings
+        if emb.ndim != 3 or emb.shape[1] != num:
+            raise ValueError(f"WorldModel: expected {num} frames per sample, got I-tokens {tuple(emb.shape)}")
+        return emb
+
+    def _check_blocks(self, actions: torch.Tensor, tokens: torch.Tensor, num_blocks: int) -> None:
+        if actions.ndim != 2 or actions.shape[1] != num_blocks:
+            raise ValueError(f"WorldModel: actions must be (B, {num_blocks}), got {tuple(actions.shape)}")
+        if tokens.shape != (*actions.shape, self.num_tokens):
+            raise ValueError(
+                f"WorldModel: tokens must be {(*actions.shape, self.num_tokens)}, got {tuple(tokens.shape)}"
+            )
+
+    # ----------------------------------------------------------------- full passes
+    def forward_embeddings(self, embeddings: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor:
+        """Add positions (starting at the cache length) and run the transformer: (B,T,E) -> (B,T,E)."""
+        start = 0 if cache is None else cache.length
+        end = start + embeddings.shape[1]
+        if end > self.max_tokens:
+            raise ValueError(
+                f"WorldModel: positions [{start}, {end}) exceed the context of {self.max_tokens} tokens; "
+                "reset the cache and re-prime it with the most recent blocks"
+            )
+        positions = torch.arange(start, end, device=embeddings.device)
+        return self.transformer(embeddings + self.position_embedding(positions), cache)
+
+    def forward(
+        self,
+        frames: torch.Tensor | None,
+        actions: torch.Tensor,
+        tokens: torch.Tensor,
+        cache: KVCache | None = None,
+    ) -> WorldModelOutput:
+        """One pass over T whole blocks: frames (B,T,3,64,64) (None without I-tokens), actions (B,T),
+        tokens (B,T,K) (the last block's are padding when unknown). A cache must sit at a block boundary."""
+        num_blocks = actions.shape[1] if actions.ndim == 2 else -1
+        self._check_blocks(actions, tokens, num_blocks)
+        if cache is not None and cache.length % self.tokens_per_block != 0:
+            raise ValueError(f"WorldModel.forward: cache length {cache.length} is not at a block boundary")
+        hidden = self.forward_embeddings(
+            self._blocks(self._frame_embeddings(frames, None, num_blocks), actions, tokens), cache
+        )
+        h = rearrange(hidden, "b (t n) e -> b t n e", n=self.tokens_per_block)
+        off, k = self.action_offset, self.num_tokens
+        h_action = h[:, :, off]  # (B, T, E)
+        return WorldModelOutput(
+            hidden=hidden,
+            logits_tokens=self.head_tokens(h[:, :, off : off + k]),  # positions a, z^1..z^{K-1}
+            logits_rewards=self.head_rewards(h_action),
+            logits_ends=self.head_ends(h_action),
+        )
+
+    @staticmethod
+    def _canonical_padding(
+        frames: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor, mask: torch.Tensor
+    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        """Zero padded frames, action 0 on padding, token 0 on transitions that are not both real."""
+        valid = mask[:, :-1] & mask[:, 1:]  # (B, n)
+        tokens = tokens.masked_fill(~valid[:, : tokens.shape[1], None], 0)
+        actions = actions.masked_fill(~mask[:, : actions.shape[1]], 0)
+        if frames is not None:
+            frames = frames * rearrange(mask, "b t -> b t 1 1 1").to(frames.dtype)
+        return frames, actions, tokens
+
+    def compute_loss(
+        self,
+        frames: torch.Tensor | None,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        terminated: torch.Tensor,
+        mask: torch.Tensor,
+        tokens: torch.Tensor,
+    ) -> WorldModelLosses:
+        """Losses on a batch of segments.
+
+        frames (B,T,3,64,64) float in [0,1] (None without I-tokens), actions (B,T) int64, rewards (B,T)
+        float, terminated (B,T) bool, mask (B,T) bool (True on real frames), tokens (B,T-1,K) int64 from
+        the frozen tokenizer. Metrics are detached scalar tensors (no device sync).
+        """
+        b, t = actions.shape if actions.ndim == 2 else (-1, -1)
+        for name, x in (("rewards", rewards), ("terminated", terminated), ("mask", mask)):
+            if tuple(x.shape) != (b, t):
+                raise ValueError(f"WorldModel.compute_loss: {name} must be {(b, t)}, got {tuple(x.shape)}")
+        if mask.dtype != torch.bool or terminated.dtype != torch.bool:
+            raise TypeError("WorldModel.compute_loss: mask and terminated must be bool tensors")
+        if tokens.shape != (b, t - 1, self.num_tokens):
+            raise ValueError(
+                f"WorldModel.compute_loss: tokens must be {(b, t - 1, self.num_tokens)}, "
+                f"got {tuple(tokens.shape)}"
+            )
+        frames_in = frames if self.config.use_i_tokens else None
+        frames_in, actions_in, tokens_in = self._canonical_padding(frames_in, actions, tokens, mask)
+        tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
+        out = self(frames_in, actions_in, tokens_in)
+
+        valid_latents = (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
+        valid_frames = mask.float()  # (B, T)
+        logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)
+        ce_latents = F.cross_entropy(rearrange(logits_tokens, "b t k v -> b v t k"), tokens, reduction="none")
+        ce_rewards = self.two_hot.cross_entropy(out.logits_rewards, rewards.float())  # (B, T)
+        logits_ends = out.logits_ends.float()
+        ce_ends = F.cross_entropy(
+            rearrange(logits_ends, "b t c -> b c t"), terminated.long(), reduction="none"
+        )
+
+        def masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+            return (x * w).sum() / w.sum().clamp(min=1.0)
+
+        latent_ce = masked_mean(ce_latents, valid_latents)
+        reward_ce = masked_mean(ce_rewards, valid_frames)
+        end_ce = masked_mean(ce_ends, valid_frames)
+        c = self.config
+        latents, rewards_loss, ends = (
+            c.latents_weight * latent_ce,
+            c.rewards_weight * reward_ce,
+            c.ends_weight * end_ce,
+        )
+        with torch.no_grad():
+            metrics = {
+                "latent_ce": latent_ce.detach(),
+                "latent_accuracy": masked_mean((logits_tokens.argmax(-1) == tokens).float(), valid_latents),
+                "reward_ce": reward_ce.detach(),
+                "reward_mae": masked_mean(
+                    (self.two_hot.decode(out.logits_rewards.float()) - rewards).abs(), valid_frames
+                ),
+                "end_ce": end_ce.detach(),
+                "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
+            }
+        return WorldModelLosses(latents + rewards_loss + ends, latents, rewards_loss, ends, metrics)
+
+    # ----------------------------------------------------------------- incremental decoding
+    def new_cache(
+        self, batch_size: int, device: torch.device | str, dtype: torch.dtype = torch.float32
+    ) -> KVCache:
+        """An empty KV cache for `batch_size` sequences of up to `max_tokens` tokens."""
+        return self.transformer.new_cache(batch_size, self.max_tokens, device, dtype)
+
+    @torch.no_grad()
+    def prime(
+        self,
+        cache: KVCache,
+        frames: torch.Tensor | None,
+        actions: torch.Tensor,
+        tokens: torch.Tensor,
+        mask: torch.Tensor | None = None,
+        frame_embeddings: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
+
+        frames (B, n+1, 3, 64, 64) or precomputed I-tokens `frame_embeddings` (B, n+1, E) (neither
+        without I-tokens), actions (B, n), tokens (B, n, K). An optional mask (B, n+1) of real frames
+        makes padding canonical exactly as in training. Returns the hidden states (B, L, E).
+        """
+        cache.reset()
+        n = actions.shape[1] if actions.ndim == 2 else -1
+        self._check_blocks(actions, tokens, n)
+        if mask is not None:
+            if tuple(mask.shape) != (actions.shape[0], n + 1) or mask.dtype != torch.bool:
+                raise ValueError(f"WorldModel.prime: mask must be bool (B, {n + 1}), got {tuple(mask.shape)}")
+            if frame_embeddings is not None:
+                raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
+            frames, actions, tokens = self._canonical_padding(frames, actions, tokens, mask)
+        frame_emb = self._frame_embeddings(frames, frame_embeddings, n + 1)
+        embeddings = self._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens)
+        if frame_emb is not None:
+            embeddings = torch.cat([embeddings, frame_emb[:, n:]], dim=1)  # trailing I_n
+        if embeddings.shape[1] == 0:
+            return embeddings
+        return self.forward_embeddings(embeddings, cache)
+
+    @torch.no_grad()
+    def step_action(
+        self,
+        cache: KVCache,
+        actions: torch.Tensor,
+        frames: torch.Tensor | None = None,
+        last_tokens: torch.Tensor | None = None,
+        frame_embeddings: torch.Tensor | None = None,
+    ) -> ActionStepOutput:
+        """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads.
+
+        What must come before the action depends on where the cache stands: right after `prime` (or an
+        I-token) nothing; after the previous step's K-1 `step_token` calls, `last_tokens` (its sampled
+        z^K) and the new frame (`frames` (B,3,64,64) or `frame_embeddings` (B,E)); on an empty cache
+        the frame alone.
+        """
+        pos, off, tpb = cache.length % self.tokens_per_block, self.action_offset, self.tokens_per_block
+        need_last = pos == tpb - 1 and pos != off
+        need_frame = self.config.use_i_tokens and pos != off
+        if pos not in (off, tpb - 1, 0):
+            raise ValueError(f"WorldModel.step_action: the cache is mid-block (position {pos} of {tpb})")
+        has_frame = frames is not None or frame_embeddings is not None
+        if need_last != (last_tokens is not None) or need_frame != has_frame:
+            raise ValueError(
+                f"WorldModel.step_action: at block position {pos} the cache needs "
+                f"last_tokens={'yes' if need_last else 'no'} and a frame={'yes' if need_frame else 'no'}"
+            )
+        parts = []
+        if need_last:
+            parts.append(self.token_embedding(last_tokens))  # (B, E)
+        if need_frame:
+            parts.append(self.embed_frame(frames) if frame_embeddings is None else frame_embeddings)
+        parts.append(self.action_embedding(actions))
+        hidden = self.forward_embeddings(torch.stack(parts, dim=1), cache)[:, -1]  # (B, E)
+        return ActionStepOutput(
+            hidden=hidden,
+            logits_rewards=self.head_rewards(hidden),
+            logits_ends=self.head_ends(hidden),
+            logits_token=self.head_tokens(hidden),
+        )
+
+    @torch.no_grad()
+    def step_token(self, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:
+        """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab)."""
+        pos = cache.length % self.tokens_per_block
+        k = pos - self.action_offset  # index k of the Δ-token z^k being fed
+        if not 1 <= k < self.num_tokens:
+            raise ValueError(
+                f"WorldModel.step_token: the cache is at block position {pos} of {self.tokens_per_block}; "
+                f"step_token feeds Δ-tokens z^1..z^{self.num_tokens - 1} after step_action (z^K goes to the "
+                "next step_action as last_tokens)"
+            )
+        hidden = self.forward_embeddings(self.token_embedding(tokens).unsqueeze(1), cache)  # (B, 1, E)
+        return self.head_tokens(hidden[:, 0])
