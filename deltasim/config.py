@@ -168,7 +168,7 @@ class DeltaIrisConfig:
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     """Segment sampling."""
     autocast_bf16: bool = True
-    """Train under bf16 autocast (CPU and GPU)."""
+    """Train under bf16 autocast where the hardware runs it fast (CUDA; CPUs with AVX-512 BF16/AMX)."""
 
     def to_json(self) -> str:
         """Serialise to JSON (tuples become lists)."""

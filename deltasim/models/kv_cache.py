@@ -37,6 +37,10 @@ class LayerKVCache:
         self.keys = torch.empty(shape, device=device, dtype=dtype)
         self.values = torch.empty(shape, device=device, dtype=dtype)
 
+    def attention_mask(self, start: int, num_new: int) -> torch.Tensor | None:
+        """None: the new tokens use plain causal attention over [0, start + T)."""
+        return None
+
     def write(self, start: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Store k, v (B, heads, T, head_dim) at [start, start+T); return views of [0, start+T)."""
         if k.requires_grad or v.requires_grad:
@@ -110,3 +114,127 @@ class KVCache:
         """Move the length counter past `num_new` tokens written into every layer."""
         self.check_fits(self.batch_size, num_new)
         self.length += num_new
+
+
+class RowKVCache:
+    """A KV cache whose rows have their own lengths, for a batch of independent imagined episodes.
+
+    Row r holds `lengths[r]` tokens; new tokens of row r are written at [lengths[r], lengths[r] + T) and
+    attend causally to that row's own tokens only, with positions restarting at 0 per row. One row can be
+    re-primed (an episode reset, or a sliding-window re-prime) without touching the others: prime it in a
+    small `KVCache` of its own, then `load_rows`. All rows must sit at the same position inside a block
+    (`length` reports that shared phase through row 0), which the dream env guarantees.
+
+    Lengths live on the host (numpy) and on the device, so choosing rows to re-prime needs no device sync.
+    """
+
+    def __init__(
+        self,
+        num_layers: int,
+        batch_size: int,
+        num_heads: int,
+        max_tokens: int,
+        head_dim: int,
+        device: torch.device | str,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        import numpy as np
+
+        self.batch_size = batch_size
+        self.max_tokens = max_tokens
+        self.device = torch.device(device)
+        self.layers = [
+            RowLayerKVCache(self, batch_size, num_heads, max_tokens, head_dim, device, dtype)
+            for _ in range(num_layers)
+        ]
+        self.host_lengths = np.zeros(batch_size, dtype=np.int64)
+        self.lengths = torch.zeros(batch_size, dtype=torch.long, device=device)
+        self._mask: torch.Tensor | None = None
+
+    @property
+    def num_layers(self) -> int:
+        """Number of per-layer caches."""
+        return len(self.layers)
+
+    @property
+    def length(self) -> int:
+        """Row 0's length: the block phase shared by all rows (see the class docstring)."""
+        return int(self.host_lengths[0])
+
+    @property
+    def max_length(self) -> int:
+        """The longest row."""
+        return int(self.host_lengths.max())
+
+    def positions(self, num_new: int) -> torch.Tensor:
+        """Positions of `num_new` tokens appended to every row: (B, T)."""
+        self.check_fits(self.batch_size, num_new)
+        return self.lengths[:, None] + torch.arange(num_new, device=self.device)
+
+    def attention_mask(self, start: int, num_new: int) -> torch.Tensor:
+        """(B, 1, T, S) with S = max_length + T: new token i of row r sees keys j <= lengths[r] + i."""
+        if self._mask is None or self._mask.shape[2] != num_new:
+            keys = torch.arange(self.max_length + num_new, device=self.device)  # (S,)
+            limit = self.lengths[:, None] + torch.arange(num_new, device=self.device)  # (B, T)
+            self._mask = (keys[None, None, :] <= limit[:, :, None]).unsqueeze(1)
+        return self._mask
+
+    def check_fits(self, batch_size: int, num_new: int) -> None:
+        """Raise a clear error if some row cannot take `num_new` more tokens."""
+        if batch_size != self.batch_size:
+            raise ValueError(f"RowKVCache: built for batch size {self.batch_size}, got a batch of {batch_size}")
+        if self.max_length + num_new > self.max_tokens:
+            raise ValueError(
+                f"RowKVCache: a row holds {self.max_length}/{self.max_tokens} tokens and cannot take {num_new} "
+                "more; re-prime the full rows with their most recent blocks"
+            )
+
+    def advance(self, num_new: int) -> None:
+        """Every row grew by `num_new` tokens."""
+        self.check_fits(self.batch_size, num_new)
+        self.host_lengths += num_new
+        self.lengths += num_new
+        self._mask = None
+
+    def load_rows(self, rows, source: KVCache) -> None:
+        """Replace rows (index array) by the content of `source`, a KVCache primed for exactly those rows."""
+        import numpy as np
+
+        rows_host = np.asarray(rows, dtype=np.int64)
+        if source.batch_size != len(rows_host) or source.num_layers != self.num_layers:
+            raise ValueError(
+                f"RowKVCache.load_rows: source has batch {source.batch_size} and {source.num_layers} layers, "
+                f"expected {len(rows_host)} rows and {self.num_layers} layers"
+            )
+        rows_dev = torch.as_tensor(rows_host, device=self.device)
+        n = source.length
+        for mine, theirs in zip(self.layers, source.layers, strict=True):
+            mine.keys[rows_dev, :, :n] = theirs.keys[:, :, :n].to(mine.keys.dtype)
+            mine.values[rows_dev, :, :n] = theirs.values[:, :, :n].to(mine.values.dtype)
+        self.host_lengths[rows_host] = n
+        self.lengths[rows_dev] = n
+        self._mask = None
+
+
+class RowLayerKVCache(LayerKVCache):
+    """One layer of a `RowKVCache`: writes go to each row's own offset."""
+
+    def __init__(self, parent: RowKVCache, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.parent = parent
+
+    def attention_mask(self, start: int, num_new: int) -> torch.Tensor:
+        """The parent's per-row causal mask."""
+        return self.parent.attention_mask(start, num_new)
+
+    def write(self, start: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Store k, v (B, heads, T, head_dim) at each row's [length, length + T); return keys [0, S)."""
+        if k.requires_grad or v.requires_grad:
+            raise RuntimeError("RowKVCache: keys/values require grad; imagine under torch.no_grad()")
+        num_new = k.shape[2]
+        index = self.parent.lengths[:, None] + torch.arange(num_new, device=k.device)  # (B, T)
+        index = index[:, None, :, None].expand(-1, k.shape[1], -1, k.shape[3])
+        self.keys.scatter_(2, index, k.to(self.keys.dtype))
+        self.values.scatter_(2, index, v.to(self.values.dtype))
+        end = self.parent.max_length + num_new
+        return self.keys[:, :, :end], self.values[:, :, :end]

@@ -16,7 +16,7 @@ from torch import nn
 
 from deltasim.config import TransformerConfig
 from deltasim.models.init import init_weights
-from deltasim.models.kv_cache import KVCache, LayerKVCache
+from deltasim.models.kv_cache import KVCache, LayerKVCache, RowKVCache
 
 
 def causal_mask(num_cached: int, num_new: int, device: torch.device) -> torch.Tensor:
@@ -50,11 +50,15 @@ class SelfAttention(nn.Module):
             rearrange(f(x), "b t (h d) -> b h t d", h=self.num_heads)
             for f in (self.query, self.key, self.value)
         )
+        row_mask = None
         if cache is not None:
+            row_mask = cache.attention_mask(start, num_new)  # per-row lengths (RowKVCache) or None
             k, v = cache.write(start, k, v)  # (B, H, start + T, D)
             k, v = k.to(q.dtype), v.to(q.dtype)
         dropout_p = self.dropout if self.training else 0.0
-        if num_new == 1:  # a single new token sees everything before it
+        if row_mask is not None:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=row_mask, dropout_p=dropout_p)
+        elif num_new == 1:  # a single new token sees everything before it
             y = F.scaled_dot_product_attention(q, k, v, dropout_p=dropout_p)
         elif start == 0:
             y = F.scaled_dot_product_attention(q, k, v, dropout_p=dropout_p, is_causal=True)
@@ -103,7 +107,16 @@ class Transformer(nn.Module):
             c.num_layers, batch_size, c.num_heads, max_tokens, c.embed_dim // c.num_heads, device, dtype
         )
 
-    def forward(self, x: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor:
+    def new_row_cache(
+        self, batch_size: int, max_tokens: int, device: torch.device | str, dtype: torch.dtype = torch.float32
+    ) -> RowKVCache:
+        """An empty cache whose rows keep their own lengths (independent imagined episodes)."""
+        c = self.config
+        return RowKVCache(
+            c.num_layers, batch_size, c.num_heads, max_tokens, c.embed_dim // c.num_heads, device, dtype
+        )
+
+    def forward(self, x: torch.Tensor, cache: KVCache | RowKVCache | None = None) -> torch.Tensor:
         """Embeddings (B, T, E) -> hidden states (B, T, E).
 
         Without a cache this is one causal pass over the T tokens. With a cache holding L tokens, the T

@@ -40,7 +40,7 @@ from torch import nn
 from deltasim.config import WorldModelConfig
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.init import init_weights
-from deltasim.models.kv_cache import KVCache
+from deltasim.models.kv_cache import KVCache, RowKVCache
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
 
@@ -163,14 +163,17 @@ class WorldModel(nn.Module):
     # ----------------------------------------------------------------- full passes
     def forward_embeddings(self, embeddings: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor:
         """Add positions (starting at the cache length) and run the transformer: (B,T,E) -> (B,T,E)."""
-        start = 0 if cache is None else cache.length
-        end = start + embeddings.shape[1]
-        if end > self.max_tokens:
-            raise ValueError(
-                f"WorldModel: positions [{start}, {end}) exceed the context of {self.max_tokens} tokens; "
-                "reset the cache and re-prime it with the most recent blocks"
-            )
-        positions = torch.arange(start, end, device=embeddings.device)
+        if isinstance(cache, RowKVCache):
+            positions = cache.positions(embeddings.shape[1])  # (B, T), each row from its own length
+        else:
+            start = 0 if cache is None else cache.length
+            end = start + embeddings.shape[1]
+            if end > self.max_tokens:
+                raise ValueError(
+                    f"WorldModel: positions [{start}, {end}) exceed the context of {self.max_tokens} tokens; "
+                    "reset the cache and re-prime it with the most recent blocks"
+                )
+            positions = torch.arange(start, end, device=embeddings.device)
         return self.transformer(embeddings + self.position_embedding(positions), cache)
 
     def forward(
@@ -283,6 +286,12 @@ class WorldModel(nn.Module):
     ) -> KVCache:
         """An empty KV cache for `batch_size` sequences of up to `max_tokens` tokens."""
         return self.transformer.new_cache(batch_size, self.max_tokens, device, dtype)
+
+    def new_row_cache(
+        self, batch_size: int, device: torch.device | str, dtype: torch.dtype = torch.float32
+    ) -> RowKVCache:
+        """An empty cache whose rows are independent episodes with their own lengths (the dream env's)."""
+        return self.transformer.new_row_cache(batch_size, self.max_tokens, device, dtype)
 
     @torch.no_grad()
     def prime(

@@ -40,11 +40,23 @@ def make_adamw(module: nn.Module, config: OptimConfig) -> torch.optim.AdamW:
     return torch.optim.AdamW(groups, lr=config.lr)
 
 
+def bf16_autocast_supported(device: torch.device | str) -> bool:
+    """Whether bf16 autocast is fast on `device`: CUDA with bf16, or a CPU whose oneDNN has bf16 kernels
+    (AVX-512 BF16 / AMX). On other CPUs bf16 convolutions fall back to slow reference kernels (10-45x
+    slower than fp32, measured on an AVX2-only EPYC), so autocast is skipped there."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if device.type == "cpu":
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    return False
+
+
 @contextlib.contextmanager
 def autocast(device: torch.device | str, enabled: bool) -> Iterator[None]:
-    """bf16 autocast on CPU or CUDA when `enabled`; a no-op context otherwise."""
+    """bf16 autocast on CPU or CUDA when `enabled` and the hardware runs it fast; a no-op otherwise."""
     device_type = torch.device(device).type
-    if enabled and device_type in ("cpu", "cuda"):
+    if enabled and bf16_autocast_supported(device):
         with torch.autocast(device_type=device_type, dtype=torch.bfloat16):
             yield
     else:
