@@ -1,0 +1,145 @@
+"""train_world_model end to end on a real Crafter store with the tiny preset: checkpoint, eval, resume."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from deltasim.checkpoint import CheckpointError, load_checkpoint
+from deltasim.data.collector import Collector
+from deltasim.data.policies import RandomPolicy
+from deltasim.data.store import EpisodeStore
+from deltasim.envs import make_real_vector_env
+from deltasim.models.build import build_components
+from deltasim.training.world_model_stage import WorldModelStage, WorldModelStageConfig, train_world_model
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def store_dir(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("wm") / "store"
+    store = EpisodeStore.create(root, env_id="crafter")
+    for split, seed, steps in (("train", 0, 240), ("test", 1, 80)):
+        env = make_real_vector_env("crafter", 2, seed=seed, length=60)
+        Collector(env, store, split=split).collect(
+            RandomPolicy(17, seed=seed), num_steps=steps, progress=False
+        )
+        env.close()
+    return root
+
+
+def _stage(store_dir: Path, out: Path, **kw) -> WorldModelStageConfig:
+    base = dict(
+        data=store_dir,
+        out=out,
+        preset="tiny",
+        device="cpu",
+        tokenizer_steps=6,
+        world_model_steps=6,
+        eval_every=4,
+        eval_batches=1,
+        progress=False,
+    )
+    base.update(kw)
+    return WorldModelStageConfig(**base)
+
+
+def test_stage_writes_loadable_checkpoint_and_metrics(store_dir, tmp_path):
+    out = tmp_path / "wm.safetensors"
+    train_world_model(_stage(store_dir, out))
+    ckpt = load_checkpoint(out)
+    assert ckpt.env_id == "crafter"
+    assert ckpt.config.preset == "tiny"
+    assert ckpt.provenance["tokenizer_steps"] == 6 and ckpt.provenance["world_model_steps"] == 6
+    assert ckpt.provenance["train_frames"] > 0
+    components = build_components(ckpt.config)
+    ckpt.load_into("tokenizer", components.tokenizer)
+    ckpt.load_into("world_model", components.world_model)
+    run_dir = out.with_name(out.name + ".run")
+    history = json.loads((run_dir / "eval.json").read_text())
+    last = history[-1]
+    for key in (
+        "tokenizer/l2",
+        "tokenizer/max_pixel_error",
+        "tokenizer/codebook_usage",
+        "tokenizer/codebook_entropy_bits",
+    ):
+        assert key in last and last[key] >= 0
+    assert any(k.startswith("world_model/") for k in last)
+    assert (run_dir / "reconstructions.png").stat().st_size > 0
+    assert list((run_dir / "tensorboard").iterdir())
+
+
+def test_resume_continues_where_it_stopped(store_dir, tmp_path):
+    out = tmp_path / "wm.safetensors"
+    first = WorldModelStage(_stage(store_dir, out, tokenizer_steps=4, world_model_steps=0))
+    first.run()
+    resumed = WorldModelStage(_stage(store_dir, out, tokenizer_steps=4, world_model_steps=4, resume=True))
+    assert resumed.tok_trainer.steps == 4 and resumed.wm_trainer.steps == 0
+    for a, b in zip(
+        first.components.tokenizer.parameters(), resumed.components.tokenizer.parameters(), strict=True
+    ):
+        assert torch.equal(a, b)
+    assert resumed.sampler.counts("tokenizer") == first.sampler.counts("tokenizer")
+    resumed.run()
+    assert load_checkpoint(out).provenance["world_model_steps"] == 4
+
+
+def test_ablations_build_matching_models(store_dir, tmp_path):
+    out = tmp_path / "iris.safetensors"
+    train_world_model(
+        _stage(
+            store_dir,
+            out,
+            tokenizer_kind="iris",
+            iris_tokens=16,
+            use_i_tokens=False,
+            tokenizer_steps=2,
+            world_model_steps=2,
+        )
+    )
+    config = load_checkpoint(out).config
+    assert config.tokenizer.kind == "iris" and config.tokenizer.tokens_per_frame == 16
+    assert config.world_model.tokens_per_frame == 16 and not config.world_model.use_i_tokens
+
+
+def test_loading_into_a_mismatched_config_fails(store_dir, tmp_path):
+    out = tmp_path / "wm.safetensors"
+    train_world_model(_stage(store_dir, out, tokenizer_steps=1, world_model_steps=1))
+    ckpt = load_checkpoint(out)
+    from deltasim.config import make_config
+
+    other = build_components(make_config("cpu"))
+    with pytest.raises(CheckpointError, match="shapes do not match"):
+        ckpt.load_into("tokenizer", other.tokenizer)
+
+
+def test_cli_entry_point_and_bad_store(store_dir, tmp_path):
+    out = tmp_path / "cli.safetensors"
+    cmd = [
+        sys.executable,
+        str(REPO / "train_world_model.py"),
+        "--data",
+        str(store_dir),
+        "--preset",
+        "tiny",
+        "--out",
+        str(out),
+        "--device",
+        "cpu",
+        "--tokenizer-steps",
+        "1",
+        "--world-model-steps",
+        "1",
+        "--no-progress",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert out.exists()
+    bad = subprocess.run(cmd[:3] + [str(tmp_path)] + cmd[4:], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0
+    assert str(tmp_path) in bad.stderr
