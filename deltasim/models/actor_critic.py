@@ -123,9 +123,7 @@ def frames_from_uint8(obs: np.ndarray | torch.Tensor, device: torch.device | str
     """Real-env observations uint8 (B, 64, 64, 3) -> float frames (B, 3, 64, 64) in [0, 1] on `device`."""
     x = torch.as_tensor(obs, device=device)
     if x.dtype != torch.uint8 or x.ndim != 4 or tuple(x.shape[1:]) != (64, 64, 3):
-        raise ValueError(
-            f"frames_from_uint8: expected uint8 (B, 64, 64, 3), got {x.dtype} {tuple(x.shape)}"
-        )
+        raise ValueError(f"frames_from_uint8: expected uint8 (B, 64, 64, 3), got {x.dtype} {tuple(x.shape)}")
     return rearrange(x, "b h w c -> b c h w").float().div_(255.0)
 
 
@@ -214,7 +212,9 @@ class ActorCritic(nn.Module):
             raise ValueError(f"ActorCritic.burn_in: mask must be ({b}, {n}), got {tuple(mask.shape)}")
         if n == 0:
             return state
-        features = rearrange(self._encode(rearrange(frames, "b n c h w -> (b n) c h w")), "(b n) f -> b n f", b=b)
+        features = rearrange(
+            self._encode(rearrange(frames, "b n c h w -> (b n) c h w")), "(b n) f -> b n f", b=b
+        )
         for i in range(n):
             new = self._step(features[:, i], state)
             if mask is None:
@@ -258,7 +258,9 @@ def sample_actions(logits: torch.Tensor, generator: torch.Generator | None = Non
     """One action per row from Categorical(logits (B, A)) -> (B,) int64, on the logits' device."""
     probs = F.softmax(logits.detach().float(), dim=-1)
     if generator is not None and generator.device != probs.device:
-        return torch.multinomial(probs.to(generator.device), 1, generator=generator).squeeze(1).to(probs.device)
+        return (
+            torch.multinomial(probs.to(generator.device), 1, generator=generator).squeeze(1).to(probs.device)
+        )
     return torch.multinomial(probs, 1, generator=generator).squeeze(1)
 
 
