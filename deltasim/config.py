@@ -202,17 +202,20 @@ def _paper() -> DeltaIrisConfig:
 
 
 def _cpu() -> DeltaIrisConfig:
+    # Measured on 2 AVX2 cores (fp32): tokenizer ~28 ms per transition (forward + backward), so batches of
+    # 8 x 4 frames (24 transitions, ~0.7 s); the I-token CNN dominates world-model steps, so it is 8 wide
+    # (8 x 21 frames, ~0.9 s per step instead of 2.1 s at width 16).
     quarter = ConvNetConfig(channels=16, norm_groups=16)
     return DeltaIrisConfig(
         preset="cpu",
         tokenizer=TokenizerConfig(encoder=quarter, frame_cnn=quarter),
         world_model=WorldModelConfig(
             transformer=TransformerConfig(num_layers=3, num_heads=4, embed_dim=256),
-            frame_cnn=ConvNetConfig(channels=16, norm_groups=16),
+            frame_cnn=ConvNetConfig(channels=8, norm_groups=8),
             frame_cnn_latent_dim=4,
         ),
-        tokenizer_optim=OptimConfig(steps_first_epoch=1500, steps_per_epoch=150, batch_size=8),
-        world_model_optim=OptimConfig(steps_first_epoch=1500, steps_per_epoch=150, batch_size=16),
+        tokenizer_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8, seq_len=4),
+        world_model_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8),
     )
 
 

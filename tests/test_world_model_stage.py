@@ -9,10 +9,6 @@ import pytest
 import torch
 
 from deltasim.checkpoint import CheckpointError, load_checkpoint
-from deltasim.data.collector import Collector
-from deltasim.data.policies import RandomPolicy
-from deltasim.data.store import EpisodeStore
-from deltasim.envs import make_real_vector_env
 from deltasim.models.build import build_components
 from deltasim.training.world_model_stage import WorldModelStage, WorldModelStageConfig, train_world_model
 
@@ -20,16 +16,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def store_dir(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("wm") / "store"
-    store = EpisodeStore.create(root, env_id="crafter")
-    for split, seed, steps in (("train", 0, 240), ("test", 1, 80)):
-        env = make_real_vector_env("crafter", 2, seed=seed, length=60)
-        Collector(env, store, split=split).collect(
-            RandomPolicy(17, seed=seed), num_steps=steps, progress=False
-        )
-        env.close()
-    return root
+def store_dir(crafter_store) -> Path:
+    return crafter_store
 
 
 def _stage(store_dir: Path, out: Path, **kw) -> WorldModelStageConfig:

@@ -271,7 +271,9 @@ class GymnasiumVecEnvAdapter(VecEnv):
         if self.render_mode != "rgb_array":
             warnings.warn(f"render mode is {self.render_mode!r}; get_images needs 'rgb_array'", stacklevel=2)
             return [None] * self.num_envs
-        frames = _to_numpy(self._vector_env.render())
+        # DreamVectorEnv.render() tiles the batch into one picture; its render_frames() gives one per env.
+        render_frames = getattr(self._vector_env.unwrapped, "render_frames", None)
+        frames = _to_numpy(render_frames() if callable(render_frames) else self._vector_env.render())
         if frames is None:
             return [None] * self.num_envs
         if isinstance(frames, np.ndarray) and frames.ndim == 4 and frames.shape[0] == self.num_envs:

@@ -22,6 +22,7 @@ from deltasim.checkpoint import save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
+from deltasim.dream.starts import make_start_bank
 from deltasim.envs import make_real_env
 from deltasim.models.build import WorldModelComponents, build_components
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
@@ -200,7 +201,9 @@ class WorldModelStage:
             "wall_s": round(self.wall_s, 1),
             "eval": self.history[-1] if self.history else {},
         }
-        save_checkpoint(path, self.config, self.components.modules(), provenance=provenance)
+        bank = make_start_bank(self.store, num=32, burn_in=5, seed=self.stage.seed)
+        save_checkpoint(path, self.config, self.components.modules(), extra_tensors=bank.to_tensors(),
+                        provenance=provenance)
 
     def run(self) -> Path:
         """Train the remaining updates, evaluate, and write the checkpoint; returns its path."""

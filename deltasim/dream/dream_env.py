@@ -1,0 +1,187 @@
+"""`DreamVectorEnv`: a trained world model as a `gymnasium.vector.VectorEnv` of N batched dreams.
+
+One tokenizer and one world model step all N envs per call (see `imagination.py`): rewards from the
+reward head, `terminated` sampled from the termination head, `truncated` at `horizon` steps. Finished rows
+are reset from real starting contexts, SAME_STEP or NEXT_STEP as declared in `metadata["autoreset_mode"]`.
+Observations are uint8 (N, 64, 64, 3): numpy by default, or torch tensors on the model's device in tensor
+mode (rewards and flags too), which is how the native actor-critic drives it without host copies.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from einops import rearrange
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from deltasim.dream.imagination import BatchedImagination
+from deltasim.dream.starts import StartContexts, StartSource
+
+
+class DreamVectorEnv(gymnasium.vector.VectorEnv):
+    """N imagined episodes stepped together by one world model."""
+
+    def __init__(
+        self,
+        tokenizer,
+        world_model,
+        starts: StartSource,
+        num_envs: int = 1,
+        device: str | torch.device = "cpu",
+        horizon: int = 1000,
+        temperature: float = 1.0,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        tensor_mode: bool = False,
+        window_keep: int | None = None,
+        render_mode: str | None = "rgb_array",
+        env_id: str = "crafter",
+    ) -> None:
+        if num_envs < 1 or horizon < 1 or temperature < 0:
+            raise ValueError(f"need num_envs >= 1, horizon >= 1, temperature >= 0; got {num_envs}, {horizon}, "
+                             f"{temperature}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        if self.autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {self.autoreset_mode}")
+        self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": ["rgb_array"]}
+        self.device = torch.device(device)
+        self.num_envs, self.horizon, self.tensor_mode = num_envs, horizon, tensor_mode
+        self.render_mode, self.env_id, self.starts = render_mode, env_id, starts
+        self.num_actions = world_model.config.num_actions
+        self.single_observation_space = spaces.Box(0, 255, (64, 64, 3), np.uint8)
+        self.single_action_space = spaces.Discrete(self.num_actions)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.dream = BatchedImagination(tokenizer, world_model, num_envs, self.device, temperature, window_keep)
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self._needs_reset = np.zeros(num_envs, dtype=bool)
+        self._started = False
+        self._seed_generators(None)
+
+    # ------------------------------------------------------------------ seeding and resets
+    def _seed_generators(self, seed: int | None) -> None:
+        self._np_random, _ = gymnasium.utils.seeding.np_random(seed)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(int(self._np_random.integers(2**62)))
+
+    def _start(self, rows: np.ndarray, contexts: StartContexts | None = None) -> None:
+        if len(rows) == 0:
+            return
+        contexts = contexts if contexts is not None else self.starts.sample(len(rows), self._np_random)
+        if len(contexts) != len(rows):
+            raise ValueError(f"reset: got {len(contexts)} start contexts for {len(rows)} envs")
+        self.dream.start_rows(rows, contexts)
+        self.steps[rows] = 0
+        self._needs_reset[rows] = False
+
+    def reset(self, *, seed: int | list | None = None, options: dict[str, Any] | None = None):
+        """Reset all envs (or only `options["reset_mask"]`'s rows); `options["starts"]` gives the contexts."""
+        if isinstance(seed, list | tuple):
+            seed = seed[0]
+        if seed is not None:
+            self._seed_generators(seed)
+        options = options or {}
+        mask = options.get("reset_mask")
+        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(self._check_mask(mask))
+        if not self._started and len(rows) < self.num_envs:
+            raise RuntimeError("DreamVectorEnv: the first reset must reset every env")
+        self._start(rows, options.get("starts"))
+        self._started = True
+        return self._observations(), self._infos()
+
+    def _check_mask(self, mask) -> np.ndarray:
+        mask = np.asarray(mask.cpu() if isinstance(mask, torch.Tensor) else mask)
+        if mask.shape != (self.num_envs,) or mask.dtype != bool:
+            raise ValueError(f"reset_mask must be a bool array of shape ({self.num_envs},), got {mask.dtype} "
+                             f"{mask.shape}")
+        return mask
+
+    # ------------------------------------------------------------------ stepping
+    def _check_actions(self, actions) -> torch.Tensor:
+        if isinstance(actions, torch.Tensor):
+            tensor = actions
+        else:
+            array = np.asarray(actions)
+            if array.dtype == object or not np.issubdtype(array.dtype, np.integer):
+                raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {array.dtype}")
+            tensor = torch.as_tensor(array)
+        if tensor.is_floating_point() or tensor.dtype == torch.bool or tensor.is_complex():
+            raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {tensor.dtype}")
+        if tuple(tensor.shape) != (self.num_envs,):
+            raise ValueError(f"actions must have shape ({self.num_envs},), got {tuple(tensor.shape)}")
+        low, high = int(tensor.min()), int(tensor.max())
+        if low < 0 or high >= self.num_actions:
+            raise ValueError(f"actions must lie in [0, {self.num_actions}), got values in [{low}, {high}]")
+        return tensor.to(self.device, torch.long)
+
+    def step(self, actions):
+        """Step all envs; see the module docstring for the autoreset semantics."""
+        if not self._started:
+            raise RuntimeError("DreamVectorEnv: call reset() before step()")
+        actions = self._check_actions(actions)
+        rewards, terminated = self.dream.step(actions, self.generator)
+        self.steps += 1
+        truncated_host = self.steps >= self.horizon
+        truncated = torch.as_tensor(truncated_host, device=self.device)
+        finished_now = (terminated | truncated).cpu().numpy()
+        infos: dict[str, Any] = {}
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            rows = np.flatnonzero(self._needs_reset)  # rows that ended last step: this step resets them
+            if len(rows):
+                self._start(rows)
+                rows_dev = torch.as_tensor(rows, device=self.device)
+                rewards[rows_dev], terminated[rows_dev], truncated[rows_dev] = 0.0, False, False
+                finished_now[rows] = False
+            self._needs_reset = finished_now
+        else:
+            rows = np.flatnonzero(finished_now)
+            if len(rows):
+                infos["final_obs"] = self._observations()
+                infos["_final_obs"] = finished_now.copy()
+                infos["final_info"] = self._infos()
+                infos["_final_info"] = finished_now.copy()
+                self._start(rows)
+        infos.update(self._infos())
+        return self._observations(), *self._outputs(rewards, terminated, truncated), infos
+
+    # ------------------------------------------------------------------ outputs
+    def _frames_uint8(self) -> torch.Tensor:
+        return rearrange((self.dream.frames * 255).round().to(torch.uint8), "n c h w -> n h w c")
+
+    def _observations(self):
+        frames = self._frames_uint8()
+        return frames if self.tensor_mode else frames.cpu().numpy()
+
+    def _outputs(self, rewards, terminated, truncated):
+        if self.tensor_mode:
+            return rewards.float(), terminated.bool(), truncated.bool()
+        return (rewards.float().cpu().numpy(), terminated.bool().cpu().numpy(), truncated.bool().cpu().numpy())
+
+    def _infos(self) -> dict[str, Any]:
+        return {"episode_step": self.steps.copy(), "_episode_step": np.ones(self.num_envs, dtype=bool)}
+
+    def render(self):
+        """rgb_array: one (64, 64, 3) frame for a single env, else a tiled grid of the batch."""
+        if self.render_mode is None:
+            return None
+        frames = self._frames_uint8().cpu().numpy()  # (N, 64, 64, 3)
+        if self.num_envs == 1:
+            return frames[0]
+        cols = int(np.ceil(np.sqrt(self.num_envs)))
+        rows = int(np.ceil(self.num_envs / cols))
+        grid = np.zeros((rows * cols, *frames.shape[1:]), dtype=np.uint8)
+        grid[: self.num_envs] = frames
+        return rearrange(grid, "(r c) h w ch -> (r h) (c w) ch", r=rows, c=cols)
+
+    def render_frames(self) -> np.ndarray:
+        """(N, 64, 64, 3) uint8: the current frame of every env."""
+        return self._frames_uint8().cpu().numpy()
+
+    def close_extras(self, **kwargs) -> None:
+        """Nothing to release beyond Python objects."""

@@ -1,0 +1,161 @@
+"""Batched imagination: N independent dream rows stepped together by one tokenizer and one world model.
+
+Each row is its own episode with its own KV-cache length (`RowKVCache`), so one row can start over or
+slide its context window without touching the others and without a Python loop over rows. Per imagined
+step, for all rows at once:
+
+    [a_t] -> reward, termination, z^1 logits;  z^1..z^{K-1} -> z^2..z^K logits   (K transformer calls)
+    decoder(x_t, a_t, z) -> x_{t+1};  I-CNN(x_{t+1}) -> I_{t+1};  feed [z^K, I_{t+1}]   (one more call)
+
+so between steps every row's cache ends just after its current I-token. When a row's cache cannot take
+another block, it is re-primed from its most recent `window_keep` blocks (a sliding window: the memory of
+the last blocks is kept, never wiped).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from deltasim.dream.starts import StartContexts
+from deltasim.models.world_model import WorldModel
+
+
+class BlockHistory:
+    """Ring buffer of each row's most recent blocks (I-token, action, Δ-tokens) for sliding re-primes."""
+
+    def __init__(self, rows: int, capacity: int, num_tokens: int, embed_dim: int | None, device) -> None:
+        self.capacity = capacity
+        self.actions = torch.zeros(rows, capacity, dtype=torch.long, device=device)
+        self.tokens = torch.zeros(rows, capacity, num_tokens, dtype=torch.long, device=device)
+        self.iembs = None if embed_dim is None else torch.zeros(rows, capacity, embed_dim, device=device)
+        self.count = np.zeros(rows, dtype=np.int64)  # blocks appended since the row's start (host)
+        self.device = device
+
+    def append(self, iembs: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor) -> None:
+        """One block for every row: I (N, E) | None, actions (N,), tokens (N, K)."""
+        rows = torch.arange(len(self.count), device=self.device)
+        slot = torch.as_tensor(self.count % self.capacity, device=self.device)
+        self.actions[rows, slot] = actions
+        self.tokens[rows, slot] = tokens
+        if self.iembs is not None:
+            self.iembs[rows, slot] = iembs
+        self.count += 1
+
+    def set_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
+                 tokens: torch.Tensor) -> None:
+        """Restart `rows` with n blocks: I (R, n, E) | None, actions (R, n), tokens (R, n, K)."""
+        n = min(actions.shape[1], self.capacity)
+        rows_dev = torch.as_tensor(rows, device=self.device)
+        self.actions[rows_dev, :n] = actions[:, -n:] if n else self.actions[rows_dev, :0]
+        self.tokens[rows_dev, :n] = tokens[:, -n:] if n else self.tokens[rows_dev, :0]
+        if self.iembs is not None and n:
+            self.iembs[rows_dev, :n] = iembs[:, -n:]
+        self.count[rows] = n
+
+    def last(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        """The last k blocks of `rows` in order: I (R, k, E) | None, actions (R, k), tokens (R, k, K)."""
+        if np.any(self.count[rows] < k):
+            raise ValueError(f"BlockHistory: rows {rows} hold fewer than {k} blocks")
+        slots = (self.count[rows, None] - k + np.arange(k)) % self.capacity  # (R, k)
+        rows_dev = torch.as_tensor(rows, device=self.device)[:, None]
+        slots_dev = torch.as_tensor(slots, device=self.device)
+        iembs = None if self.iembs is None else self.iembs[rows_dev, slots_dev]
+        return iembs, self.actions[rows_dev, slots_dev], self.tokens[rows_dev, slots_dev]
+
+
+def sample_logits(logits: torch.Tensor, temperature: float, generator: torch.Generator) -> torch.Tensor:
+    """Categorical sample (greedy at temperature 0): (N, C) -> (N,)."""
+    if temperature == 0:
+        return logits.argmax(-1)
+    probs = F.softmax(logits.float() / temperature, dim=-1)
+    return torch.multinomial(probs, 1, generator=generator).squeeze(1)
+
+
+class BatchedImagination:
+    """The dream's state and its batched step; knows models, not gymnasium."""
+
+    def __init__(self, tokenizer, world_model: WorldModel, num_rows: int, device: torch.device,
+                 temperature: float = 1.0, window_keep: int | None = None) -> None:
+        self.tokenizer, self.world_model = tokenizer.eval(), world_model.eval()
+        self.num_rows, self.device, self.temperature = num_rows, device, temperature
+        cfg = world_model.config
+        self.tpb, self.use_i = world_model.tokens_per_block, cfg.use_i_tokens
+        max_blocks = cfg.transformer.max_blocks
+        self.window_keep = window_keep if window_keep is not None else max(1, max_blocks // 2)
+        if not 1 <= self.window_keep <= max_blocks - 2:
+            raise ValueError(f"window_keep must be in [1, {max_blocks - 2}], got {self.window_keep}")
+        self.cache = world_model.new_row_cache(num_rows, device)
+        embed_dim = cfg.transformer.embed_dim if self.use_i else None
+        self.history = BlockHistory(num_rows, max_blocks, cfg.tokens_per_frame, embed_dim, device)
+        self.frames = torch.zeros(num_rows, 3, 64, 64, device=device)  # current x_t per row
+        self.iembs = None if embed_dim is None else torch.zeros(num_rows, embed_dim, device=device)
+        self.reprimes = 0  # rows re-primed by the sliding window (for tests and logs)
+        self.last_action_hidden: torch.Tensor | None = None
+
+    @torch.no_grad()
+    def start_rows(self, rows: np.ndarray, contexts: StartContexts) -> None:
+        """Prime `rows` (R,) with contexts of n real burn-in transitions; frame n becomes current."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if len(rows) == 0:
+            return
+        wm = self.world_model
+        frames = contexts.float_frames(self.device)  # (R, n+1, 3, 64, 64)
+        actions = contexts.actions.to(self.device)
+        mask = contexts.mask.to(self.device)
+        tokens = self.tokenizer.burn_in(frames, actions)  # (R, n, K)
+        frames, actions, tokens = wm._canonical_padding(frames, actions, tokens, mask)
+        iembs = wm.embed_frame(frames) if self.use_i else None  # (R, n+1, E)
+        self._prime_rows(rows, iembs, actions, tokens)
+        n = actions.shape[1]
+        self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens)
+        rows_dev = torch.as_tensor(rows, device=self.device)
+        self.frames[rows_dev] = frames[:, n]
+        if self.use_i:
+            self.iembs[rows_dev] = iembs[:, n]
+
+    def _prime_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
+                    tokens: torch.Tensor) -> None:
+        """Prime a small cache for `rows` with n blocks (+ the trailing I-token), then load it in."""
+        scratch = self.world_model.new_cache(len(rows), self.device)
+        self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs)
+        self.cache.load_rows(rows, scratch)
+
+    def _slide_full_rows(self) -> None:
+        """Re-prime the rows whose cache cannot take another block from their last `window_keep` blocks."""
+        full = np.flatnonzero(self.cache.host_lengths + self.tpb > self.cache.max_tokens)
+        if len(full) == 0:
+            return
+        iembs, actions, tokens = self.history.last(full, self.window_keep)
+        if self.use_i:
+            current = self.iembs[torch.as_tensor(full, device=self.device)][:, None]  # (R, 1, E)
+            iembs = torch.cat([iembs, current], dim=1)
+        self._prime_rows(full, iembs, actions, tokens)
+        self.reprimes += len(full)
+
+    @torch.no_grad()
+    def step(self, actions: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """Advance every row by one action (N,) int64; returns (rewards (N,), terminated (N,) bool).
+
+        The new frames are in `self.frames`.
+        """
+        wm = self.world_model
+        self._slide_full_rows()
+        out = wm.step_action(self.cache, actions)
+        self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
+        rewards = wm.two_hot.decode(out.logits_rewards.float())  # (N,)
+        terminated = sample_logits(out.logits_ends, 1.0, generator).bool()  # (N,)
+        tokens = [sample_logits(out.logits_token, self.temperature, generator)]
+        for _ in range(wm.num_tokens - 1):
+            tokens.append(sample_logits(wm.step_token(self.cache, tokens[-1]), self.temperature, generator))
+        tokens = torch.stack(tokens, dim=1)  # (N, K)
+        next_frames = self.tokenizer.decode_ids(self.frames, actions, tokens, clamp=True)  # (N, 3, 64, 64)
+        self.history.append(self.iembs, actions, tokens)
+        feed = [wm.token_embedding(tokens[:, -1])]  # z^K closes the block
+        if self.use_i:
+            self.iembs = wm.embed_frame(next_frames)
+            feed.append(self.iembs)  # I_{t+1} opens the next one
+        wm.forward_embeddings(torch.stack(feed, dim=1), self.cache)
+        self.frames = next_frames
+        return rewards, terminated

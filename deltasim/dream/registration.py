@@ -1,0 +1,120 @@
+"""Dream envs built from a checkpoint, and their Gymnasium registration.
+
+    gym.make("DeltaIris-Crafter-v0", ckpt=PATH, device="cpu")            -> DreamEnv (one gymnasium.Env)
+    gym.make_vec("DeltaIris-Crafter-v0", num_envs=N, ckpt=PATH, ...)     -> DreamVectorEnv (one batched model)
+
+Registered on `import deltasim`. Without `ckpt`, the shipped default checkpoint is used when present.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import torch
+
+from deltasim.checkpoint import Checkpoint, CheckpointError, load_checkpoint
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.dream_env import DreamVectorEnv
+from deltasim.dream.single_env import DreamEnv
+from deltasim.dream.starts import StartBank, StartContexts, StoreStarts
+from deltasim.models.build import WorldModelComponents, build_components
+
+DREAM_ENV_IDS: dict[str, str] = {"DeltaIris-Crafter-v0": "crafter"}
+"""Registered dream env id -> the real env its checkpoints must be trained on."""
+
+DEFAULT_CHECKPOINTS: dict[str, Path] = {
+    "crafter": Path(__file__).resolve().parents[2] / "checkpoints" / "crafter-cpu.safetensors"
+}
+"""Real env id -> the shipped default checkpoint used when `ckpt` is not given."""
+
+
+def load_components(ckpt: Checkpoint, device: torch.device | str) -> WorldModelComponents:
+    """Tokenizer and world model of a checkpoint, on `device`, in eval mode."""
+    components = build_components(ckpt.config)
+    ckpt.load_into("tokenizer", components.tokenizer)
+    ckpt.load_into("world_model", components.world_model)
+    components.tokenizer.eval()
+    components.world_model.eval()
+    return components.to(device)
+
+
+def resolve_checkpoint(ckpt: str | Path | Checkpoint | None, env_id: str) -> Checkpoint:
+    """Load `ckpt` (or the default for `env_id`) and check it was trained on `env_id`."""
+    if ckpt is None:
+        default = DEFAULT_CHECKPOINTS.get(env_id)
+        if default is None or not default.exists():
+            raise CheckpointError(
+                f"no ckpt given and no default checkpoint for {env_id!r} at {default}; pass ckpt=PATH "
+                "(train one with train_world_model.py)"
+            )
+        ckpt = default
+    if not isinstance(ckpt, Checkpoint):
+        if not isinstance(ckpt, str | Path):
+            raise TypeError(f"ckpt must be a path to a .safetensors checkpoint, got {type(ckpt).__name__}")
+        ckpt = load_checkpoint(ckpt)
+    if ckpt.env_id != env_id:
+        raise CheckpointError(f"{ckpt.path}: trained for env {ckpt.env_id!r}, not {env_id!r}")
+    return ckpt
+
+
+def make_dream_vector_env(
+    ckpt: str | Path | Checkpoint | None = None,
+    num_envs: int = 1,
+    device: str | torch.device = "cpu",
+    store: str | Path | EpisodeStore | None = None,
+    burn_in: int = 5,
+    env_id: str = "crafter",
+    **kwargs: Any,
+) -> DreamVectorEnv:
+    """A `DreamVectorEnv` from a checkpoint. Starts: the checkpoint's bank, or segments of `store`.
+
+    Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode)
+    go to `DreamVectorEnv`.
+    """
+    ckpt = resolve_checkpoint(ckpt, env_id)
+    device = torch.device(device)
+    components = load_components(ckpt, device)
+    if store is not None:
+        store = store if isinstance(store, EpisodeStore) else EpisodeStore.open(store)
+        if store.env_id != env_id:
+            raise ValueError(f"store {store.root} holds {store.env_id!r} episodes, not {env_id!r}")
+        starts = StoreStarts(SegmentSampler(store, "train", alpha=ckpt.config.sampler.alpha), burn_in)
+    else:
+        try:
+            starts = StartBank(StartContexts.from_tensors(ckpt.tensors))
+        except KeyError:
+            raise CheckpointError(f"{ckpt.path}: has no start bank; pass store=PATH to start from real data") \
+                from None
+    return DreamVectorEnv(components.tokenizer, components.world_model, starts, num_envs=num_envs,
+                          device=device, env_id=env_id, **kwargs)
+
+
+def _vector_entry_point(env_id: str):
+    def make(num_envs: int = 1, **kwargs: Any) -> DreamVectorEnv:
+        return make_dream_vector_env(num_envs=num_envs, env_id=env_id, **kwargs)
+
+    return make
+
+
+def _single_entry_point(env_id: str):
+    def make(**kwargs: Any) -> DreamEnv:
+        kwargs.pop("num_envs", None)
+        return DreamEnv(make_dream_vector_env(num_envs=1, env_id=env_id, **kwargs))
+
+    return make
+
+
+def register_dream_envs() -> None:
+    """Register every id of `DREAM_ENV_IDS` with gymnasium (idempotent)."""
+    for gym_id, env_id in DREAM_ENV_IDS.items():
+        if gym_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            gym_id,
+            entry_point=_single_entry_point(env_id),
+            vector_entry_point=_vector_entry_point(env_id),
+            disable_env_checker=False,
+        )

@@ -1,0 +1,115 @@
+"""Where dream episodes start: short real contexts (burn-in frames and actions) from real data.
+
+A `StartContexts` batch holds n+1 real frames and the n actions between them; the dream env encodes the n
+transitions with the tokenizer, feeds them through the transformer to prime its KV cache, and the last
+frame becomes the first observation. Contexts come from a bank saved inside the checkpoint (so a
+checkpoint alone is enough to dream) or are sampled from an episode store (what the Dyna loop uses).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+from einops import rearrange
+
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+
+
+@dataclass
+class StartContexts:
+    """S starting contexts of n burn-in transitions; the last frame of each is real."""
+
+    frames: torch.Tensor  # (S, n+1, 64, 64, 3) uint8
+    actions: torch.Tensor  # (S, n) int64
+    mask: torch.Tensor  # (S, n+1) bool, False on left padding
+
+    def __post_init__(self) -> None:
+        s, n1 = self.frames.shape[:2]
+        if self.frames.dtype != torch.uint8 or self.frames.ndim != 5:
+            raise ValueError(f"StartContexts: frames must be uint8 (S, n+1, H, W, C), got {self.frames.dtype} "
+                             f"{tuple(self.frames.shape)}")
+        if tuple(self.actions.shape) != (s, n1 - 1) or tuple(self.mask.shape) != (s, n1):
+            raise ValueError(f"StartContexts: actions must be {(s, n1 - 1)} and mask {(s, n1)}, got "
+                             f"{tuple(self.actions.shape)} and {tuple(self.mask.shape)}")
+        if s and not bool(self.mask[:, -1].all()):
+            raise ValueError("StartContexts: the last frame of every context must be real (mask True)")
+
+    def __len__(self) -> int:
+        return self.frames.shape[0]
+
+    @property
+    def burn_in(self) -> int:
+        """n: transitions per context."""
+        return self.actions.shape[1]
+
+    def select(self, index: torch.Tensor | np.ndarray) -> StartContexts:
+        """The contexts at `index`."""
+        index = torch.as_tensor(index, dtype=torch.long)
+        return StartContexts(self.frames[index], self.actions[index], self.mask[index])
+
+    def float_frames(self, device: torch.device | str) -> torch.Tensor:
+        """(S, n+1, 3, 64, 64) float in [0, 1] on `device`."""
+        return rearrange(self.frames.to(device), "s t h w c -> s t c h w").float() / 255.0
+
+    def to_tensors(self, prefix: str = "start_bank") -> dict[str, torch.Tensor]:
+        """Checkpoint tensors (prefix.frames / .actions / .mask)."""
+        return {f"{prefix}.frames": self.frames, f"{prefix}.actions": self.actions, f"{prefix}.mask": self.mask}
+
+    @classmethod
+    def from_tensors(cls, tensors: dict[str, torch.Tensor], prefix: str = "start_bank") -> StartContexts:
+        """Inverse of `to_tensors`; KeyError if the bank is absent."""
+        return cls(
+            tensors[f"{prefix}.frames"].cpu(), tensors[f"{prefix}.actions"].cpu(), tensors[f"{prefix}.mask"].cpu()
+        )
+
+
+class StartSource(Protocol):
+    """Anything that draws starting contexts."""
+
+    def sample(self, num: int, rng: np.random.Generator) -> StartContexts:
+        """`num` contexts."""
+        ...
+
+
+class StartBank:
+    """Uniform draws from a fixed set of contexts (the bank saved in a checkpoint)."""
+
+    def __init__(self, contexts: StartContexts) -> None:
+        if len(contexts) == 0:
+            raise ValueError("StartBank: the bank holds no contexts")
+        self.contexts = contexts
+
+    @property
+    def burn_in(self) -> int:
+        """Transitions per context."""
+        return self.contexts.burn_in
+
+    def sample(self, num: int, rng: np.random.Generator) -> StartContexts:
+        """`num` contexts drawn uniformly with replacement."""
+        return self.contexts.select(rng.integers(0, len(self.contexts), size=num))
+
+
+class StoreStarts:
+    """Contexts sampled from an episode store with count-based segment sampling (left padding only)."""
+
+    def __init__(self, sampler: SegmentSampler, burn_in: int = 5, component: str = "actor_critic",
+                 update_counts: bool = True) -> None:
+        self.sampler, self.burn_in, self.component, self.update_counts = sampler, burn_in, component, update_counts
+
+    def sample(self, num: int, rng: np.random.Generator) -> StartContexts:
+        """`num` segments of burn_in + 1 frames ending on a real frame (the sampler's own RNG is used)."""
+        batch = self.sampler.sample(self.component, num, self.burn_in + 1, pad="left",
+                                    update_counts=self.update_counts)
+        frames = rearrange(batch.frames, "b t c h w -> b t h w c").contiguous()
+        return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask)
+
+
+def make_start_bank(store: EpisodeStore, num: int = 32, burn_in: int = 5, seed: int = 0,
+                    split: str = "train") -> StartContexts:
+    """A fixed bank of `num` real contexts from `store`, uniformly over episodes, for a checkpoint."""
+    sampler = SegmentSampler(store, split, alpha=0.0, seed=seed)
+    return StoreStarts(sampler, burn_in, update_counts=False).sample(num, np.random.default_rng(seed))
