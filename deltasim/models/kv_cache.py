@@ -221,6 +221,9 @@ class RowLayerKVCache(LayerKVCache):
 
     def __init__(self, parent: RowKVCache, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # Masked keys still meet a 0 weight in attention, and 0 * NaN from uninitialised memory is NaN.
+        self.keys.zero_()
+        self.values.zero_()
         self.parent = parent
 
     def attention_mask(self, start: int, num_new: int) -> torch.Tensor:
