@@ -82,7 +82,92 @@ class Collect:
         return 0
 
 
-COMMANDS: dict[str, type] = {"collect": Collect}
+@dataclass
+class Play:
+    """Play Crafter inside the dream with the keyboard (or watch the agent dream, or play the real env)."""
+
+    ckpt: Path | None = None
+    """Checkpoint to dream with (default: the shipped one)."""
+    agent: bool = False
+    """Let the checkpoint's actor-critic act instead of the keyboard."""
+    real: bool = False
+    """Play the real Crafter env instead of the dream, for comparison."""
+    fps: float = 5.0
+    """Steps per second."""
+    scale: int = 8
+    """Window scale (64 px frames)."""
+    device: str = "cpu"
+    """Device of the world model."""
+    seed: int | None = None
+    """Seed of the first episode."""
+    record_dir: Path = Path("recordings")
+    """Where `,` recordings go."""
+    max_frames: int | None = None
+    """Stop after this many frames (default: until Esc or the window closes)."""
+
+    def run(self) -> int:
+        """Open the window and play."""
+        import gymnasium as gym
+
+        import deltasim  # noqa: F401  (registers the dream env)
+        from deltasim.envs import make_real_env
+        from deltasim.play import PlaySession
+
+        if self.real:
+            env = make_real_env("crafter")
+        else:
+            kwargs = {"device": self.device} if self.ckpt is None else {"ckpt": self.ckpt, "device": self.device}
+            env = gym.make("DeltaIris-Crafter-v0", **kwargs)
+        agent = None
+        if self.agent:
+            from deltasim.dream.registration import resolve_checkpoint
+            from deltasim.training.agents import native_agent_from_checkpoint
+
+            agent = native_agent_from_checkpoint(resolve_checkpoint(self.ckpt, "crafter"), self.device)
+        session = PlaySession(env, agent=agent, scale=self.scale, record_dir=self.record_dir, seed=self.seed)
+        session.run(fps=self.fps, max_frames=self.max_frames)
+        for path in session.saved:
+            print(f"saved {path}")
+        return 0
+
+
+@dataclass
+class Video:
+    """Write a dream video: real vs dream side by side, a grid of dreams, or the disentanglement figure."""
+
+    out: Path
+    """Output file, .mp4 or .gif."""
+    ckpt: Path | None = None
+    """Checkpoint (default: the shipped one)."""
+    kind: Literal["compare", "grid", "disentangle"] = "compare"
+    """compare: real | dream from the same start and actions; grid: n dreams from one start;
+    disentangle: transformer Δ-tokens | uniformly random Δ-tokens."""
+    steps: int = 60
+    """Dreamed steps after the burn-in."""
+    burn_in: int = 5
+    """Real transitions that prime the world model."""
+    n: int = 4
+    """Dreams in the grid."""
+    seed: int = 0
+    """Seed of the real rollout and of the dream."""
+    fps: int = 15
+    """Frames per second of the video."""
+    scale: int = 4
+    """Upscaling of the 64 px frames."""
+    device: str = "cpu"
+    """Device of the world model."""
+
+    def run(self) -> int:
+        """Render and write the video."""
+        from deltasim.video import make_video
+
+        path, frames = make_video(self.ckpt, self.out, self.kind, self.steps, self.burn_in, self.n, self.seed,
+                                  self.fps, self.scale, self.device)
+        print(f"wrote {path} ({frames} frames)")
+        return 0
+
+
+COMMANDS: dict[str, type] = {"collect": Collect, "play": Play, "video": Video}
 """Subcommand name -> its dataclass (with a `run() -> int` method)."""
 
 

@@ -40,6 +40,7 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         window_keep: int | None = None,
         render_mode: str | None = "rgb_array",
         env_id: str = "crafter",
+        random_tokens: bool = False,
     ) -> None:
         if num_envs < 1 or horizon < 1 or temperature < 0:
             raise ValueError(f"need num_envs >= 1, horizon >= 1, temperature >= 0; got {num_envs}, {horizon}, "
@@ -53,6 +54,7 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         self.device = torch.device(device)
         self.num_envs, self.horizon, self.tensor_mode = num_envs, horizon, tensor_mode
         self.render_mode, self.env_id, self.starts = render_mode, env_id, starts
+        self.random_tokens = random_tokens  # uniform Δ-tokens instead of the transformer's (a diagnostic)
         self.num_actions = world_model.config.num_actions
         self.single_observation_space = spaces.Box(0, 255, (64, 64, 3), np.uint8)
         self.single_action_space = spaces.Discrete(self.num_actions)
@@ -125,7 +127,7 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         if not self._started:
             raise RuntimeError("DreamVectorEnv: call reset() before step()")
         actions = self._check_actions(actions)
-        rewards, terminated = self.dream.step(actions, self.generator)
+        rewards, terminated = self.dream.step(actions, self.generator, random_tokens=self.random_tokens)
         self.steps += 1
         truncated_host = self.steps >= self.horizon
         truncated = torch.as_tensor(truncated_host, device=self.device)

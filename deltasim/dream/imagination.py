@@ -135,10 +135,12 @@ class BatchedImagination:
         self.reprimes += len(full)
 
     @torch.no_grad()
-    def step(self, actions: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    def step(self, actions: torch.Tensor, generator: torch.Generator,
+             random_tokens: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         """Advance every row by one action (N,) int64; returns (rewards (N,), terminated (N,) bool).
 
-        The new frames are in `self.frames`.
+        The new frames are in `self.frames`. `random_tokens=True` replaces the transformer's Δ-tokens by
+        uniform draws (the paper's disentanglement figure: what the decoder makes of the action alone).
         """
         wm = self.world_model
         self._slide_full_rows()
@@ -146,9 +148,13 @@ class BatchedImagination:
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
         rewards = wm.two_hot.decode(out.logits_rewards.float())  # (N,)
         terminated = sample_logits(out.logits_ends, 1.0, generator).bool()  # (N,)
-        tokens = [sample_logits(out.logits_token, self.temperature, generator)]
+        sample = sample_logits
+        if random_tokens:
+            def sample(logits, _temperature, gen):
+                return torch.randint(0, logits.shape[-1], logits.shape[:1], generator=gen, device=logits.device)
+        tokens = [sample(out.logits_token, self.temperature, generator)]
         for _ in range(wm.num_tokens - 1):
-            tokens.append(sample_logits(wm.step_token(self.cache, tokens[-1]), self.temperature, generator))
+            tokens.append(sample(wm.step_token(self.cache, tokens[-1]), self.temperature, generator))
         tokens = torch.stack(tokens, dim=1)  # (N, K)
         next_frames = self.tokenizer.decode_ids(self.frames, actions, tokens, clamp=True)  # (N, 3, 64, 64)
         self.history.append(self.iembs, actions, tokens)
