@@ -11,8 +11,7 @@ The target network is a frozen deep copy updated by Polyak averaging (`make_targ
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -20,7 +19,7 @@ import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
 
-from deltasim.config import CRAFTER_NUM_ACTIONS, ConvNetConfig
+from deltasim.config import PRESETS, ActorCriticConfig, make_config
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.two_hot import TwoHot
 
@@ -28,62 +27,11 @@ FRAME_SHAPE = (3, 64, 64)
 """(C, H, W) of one input frame."""
 
 
-@dataclass
-class ActorCriticConfig:
-    """The actor-critic network and its learning in imagination (Crafter values of the reference)."""
-
-    num_actions: int = CRAFTER_NUM_ACTIONS
-    """Size of the discrete action space A."""
-    encoder: ConvNetConfig = field(default_factory=lambda: ConvNetConfig(channels=32))
-    """Frame CNN: half the tokenizer width (32, 32, 64, 64, 128 channels) in the paper."""
-    encoder_latent_dim: int = 16
-    """Channels of the CNN's 8x8 output map; the LSTM reads 8*8*latent = 1024 features."""
-    lstm_dim: int = 512
-    """Hidden (and cell) size of the LSTMCell."""
-    critic: Literal["two_hot", "scalar"] = "two_hot"
-    """`two_hot`: 255-bin categorical over symlog values, CE loss (Crafter); `scalar`: one output, MSE (Atari)."""
-    value_bins: int = 255
-    """Two-hot buckets of the critic."""
-    value_range: tuple[float, float] = (-20.0, 20.0)
-    """Bucket range of the critic, in symlog space."""
-    gamma: float = 0.997
-    """Discount factor (Atari: 0.995)."""
-    lam: float = 0.95
-    """lambda of the lambda-returns."""
-    entropy_weight: float = 0.001
-    """Weight of the entropy bonus (Atari: 0.002)."""
-    tau: float = 0.995
-    """Polyak factor of the target network: target <- tau * target + (1 - tau) * online."""
-    horizon: int = 15
-    """Imagined steps per rollout (Atari: 20)."""
-    burn_in: int = 5
-    """Real frames fed to the LSTMs before imagining (segments of burn_in + 1 frames)."""
-    batch_size: int = 86
-    """Imagined rollouts per update (Atari: 64)."""
-    lr: float = 1e-4
-    """Adam learning rate (no weight decay)."""
-    grad_clip: float = 10.0
-    """Gradient-norm clip."""
-    steps_per_epoch: int = 500
-    """Actor-critic updates per epoch of the Dyna loop (Atari: 200)."""
-
-
 def actor_critic_preset(preset: str) -> ActorCriticConfig:
-    """`paper` (reference sizes), `cpu` (quarter-width CNN, LSTM 256) or `tiny` (for tests)."""
-    if preset == "paper":
-        return ActorCriticConfig()
-    if preset == "cpu":
-        return ActorCriticConfig(encoder=ConvNetConfig(channels=16, norm_groups=16), lstm_dim=256)
-    if preset == "tiny":
-        return ActorCriticConfig(
-            encoder=ConvNetConfig(channels=4, norm_groups=4),
-            encoder_latent_dim=2,
-            lstm_dim=32,
-            horizon=4,
-            burn_in=2,
-            batch_size=4,
-        )
-    raise ValueError(f"unknown actor-critic preset {preset!r}; choose paper, cpu or tiny")
+    """The actor-critic config of a preset: `paper` (reference sizes), `cpu` (8-wide CNN, LSTM 256) or `tiny`."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown actor-critic preset {preset!r}; choose one of {sorted(PRESETS)}")
+    return make_config(preset).actor_critic
 
 
 @dataclass

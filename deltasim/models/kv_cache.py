@@ -18,6 +18,7 @@ the most recent n blocks is to `reset()` the cache and feed those blocks again i
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -74,11 +75,15 @@ class KVCache:
             )
         self.batch_size = batch_size
         self.max_tokens = max_tokens
+        self.device = torch.device(device)
         self.layers = [
-            LayerKVCache(batch_size, num_heads, max_tokens, head_dim, device, dtype)
+            self._new_layer(batch_size, num_heads, max_tokens, head_dim, device, dtype)
             for _ in range(num_layers)
         ]
         self.length = 0
+
+    def _new_layer(self, *args) -> LayerKVCache:
+        return LayerKVCache(*args)
 
     @property
     def num_layers(self) -> int:
@@ -116,55 +121,50 @@ class KVCache:
         self.length += num_new
 
 
-class RowKVCache:
+class RowKVCache(KVCache):
     """A KV cache whose rows have their own lengths, for a batch of independent imagined episodes.
 
     Row r holds `lengths[r]` tokens; new tokens of row r are written at [lengths[r], lengths[r] + T) and
     attend causally to that row's own tokens only, with positions restarting at 0 per row. One row can be
     re-primed (an episode reset, or a sliding-window re-prime) without touching the others: prime it in a
-    small `KVCache` of its own, then `load_rows`. All rows must sit at the same position inside a block
-    (`length` reports that shared phase through row 0), which the dream env guarantees.
+    small `KVCache` of its own, then `load_rows`. All rows must sit at the same position inside a block;
+    `length` reports that shared phase through row 0 (the dream env guarantees it).
 
     Lengths live on the host (numpy) and on the device, so choosing rows to re-prime needs no device sync.
     """
 
-    def __init__(
-        self,
-        num_layers: int,
-        batch_size: int,
-        num_heads: int,
-        max_tokens: int,
-        head_dim: int,
-        device: torch.device | str,
-        dtype: torch.dtype = torch.float32,
-    ) -> None:
-        import numpy as np
-
-        self.batch_size = batch_size
-        self.max_tokens = max_tokens
-        self.device = torch.device(device)
-        self.layers = [
-            RowLayerKVCache(self, batch_size, num_heads, max_tokens, head_dim, device, dtype)
-            for _ in range(num_layers)
-        ]
-        self.host_lengths = np.zeros(batch_size, dtype=np.int64)
-        self.lengths = torch.zeros(batch_size, dtype=torch.long, device=device)
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.host_lengths = np.zeros(self.batch_size, dtype=np.int64)
+        self.lengths = torch.zeros(self.batch_size, dtype=torch.long, device=self.device)
         self._mask: torch.Tensor | None = None
 
-    @property
-    def num_layers(self) -> int:
-        """Number of per-layer caches."""
-        return len(self.layers)
+    def _new_layer(self, *args) -> LayerKVCache:
+        return RowLayerKVCache(self, *args)
 
-    @property
-    def length(self) -> int:
-        """Row 0's length: the block phase shared by all rows (see the class docstring)."""
-        return int(self.host_lengths[0])
+    def _sync_length(self) -> None:
+        self.length = int(self.host_lengths[0])
+        self._mask = None
 
     @property
     def max_length(self) -> int:
         """The longest row."""
         return int(self.host_lengths.max())
+
+    @property
+    def tokens_left(self) -> int:
+        """How many more tokens fit in every row."""
+        return self.max_tokens - self.max_length
+
+    def reset(self) -> None:
+        """Empty every row."""
+        self.host_lengths[:] = 0
+        self.lengths.zero_()
+        self._sync_length()
+
+    def truncate(self, length: int) -> None:
+        """Not meaningful with per-row lengths."""
+        raise NotImplementedError("RowKVCache rows are re-primed with load_rows, not truncated")
 
     def positions(self, num_new: int) -> torch.Tensor:
         """Positions of `num_new` tokens appended to every row: (B, T)."""
@@ -179,27 +179,15 @@ class RowKVCache:
             self._mask = (keys[None, None, :] <= limit[:, :, None]).unsqueeze(1)
         return self._mask
 
-    def check_fits(self, batch_size: int, num_new: int) -> None:
-        """Raise a clear error if some row cannot take `num_new` more tokens."""
-        if batch_size != self.batch_size:
-            raise ValueError(f"RowKVCache: built for batch size {self.batch_size}, got a batch of {batch_size}")
-        if self.max_length + num_new > self.max_tokens:
-            raise ValueError(
-                f"RowKVCache: a row holds {self.max_length}/{self.max_tokens} tokens and cannot take {num_new} "
-                "more; re-prime the full rows with their most recent blocks"
-            )
-
     def advance(self, num_new: int) -> None:
         """Every row grew by `num_new` tokens."""
         self.check_fits(self.batch_size, num_new)
         self.host_lengths += num_new
         self.lengths += num_new
-        self._mask = None
+        self._sync_length()
 
     def load_rows(self, rows, source: KVCache) -> None:
         """Replace rows (index array) by the content of `source`, a KVCache primed for exactly those rows."""
-        import numpy as np
-
         rows_host = np.asarray(rows, dtype=np.int64)
         if source.batch_size != len(rows_host) or source.num_layers != self.num_layers:
             raise ValueError(
@@ -213,7 +201,7 @@ class RowKVCache:
             mine.values[rows_dev, :, :n] = theirs.values[:, :, :n].to(mine.values.dtype)
         self.host_lengths[rows_host] = n
         self.lengths[rows_dev] = n
-        self._mask = None
+        self._sync_length()
 
 
 class RowLayerKVCache(LayerKVCache):

@@ -99,22 +99,18 @@ class Transformer(nn.Module):
         self.apply(init_weights)
 
     def new_cache(
-        self, batch_size: int, max_tokens: int, device: torch.device | str, dtype: torch.dtype = torch.float32
+        self,
+        batch_size: int,
+        max_tokens: int,
+        device: torch.device | str,
+        dtype: torch.dtype = torch.float32,
+        per_row: bool = False,
     ) -> KVCache:
-        """An empty KV cache sized for this transformer."""
+        """An empty KV cache sized for this transformer; `per_row` gives a `RowKVCache` whose rows keep
+        their own lengths (independent imagined episodes)."""
         c = self.config
-        return KVCache(
-            c.num_layers, batch_size, c.num_heads, max_tokens, c.embed_dim // c.num_heads, device, dtype
-        )
-
-    def new_row_cache(
-        self, batch_size: int, max_tokens: int, device: torch.device | str, dtype: torch.dtype = torch.float32
-    ) -> RowKVCache:
-        """An empty cache whose rows keep their own lengths (independent imagined episodes)."""
-        c = self.config
-        return RowKVCache(
-            c.num_layers, batch_size, c.num_heads, max_tokens, c.embed_dim // c.num_heads, device, dtype
-        )
+        cls = RowKVCache if per_row else KVCache
+        return cls(c.num_layers, batch_size, c.num_heads, max_tokens, c.embed_dim // c.num_heads, device, dtype)
 
     def forward(self, x: torch.Tensor, cache: KVCache | RowKVCache | None = None) -> torch.Tensor:
         """Embeddings (B, T, E) -> hidden states (B, T, E).

@@ -291,7 +291,7 @@ class WorldModel(nn.Module):
         self, batch_size: int, device: torch.device | str, dtype: torch.dtype = torch.float32
     ) -> RowKVCache:
         """An empty cache whose rows are independent episodes with their own lengths (the dream env's)."""
-        return self.transformer.new_row_cache(batch_size, self.max_tokens, device, dtype)
+        return self.transformer.new_cache(batch_size, self.max_tokens, device, dtype, per_row=True)
 
     @torch.no_grad()
     def prime(
