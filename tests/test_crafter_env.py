@@ -131,8 +131,6 @@ def test_make_real_env_names():
     assert isinstance(env, CrafterEnv) and env.length == 5
     with pytest.raises(ValueError, match="unknown env name 'pong'.*crafter"):
         make_real_env("pong")
-    with pytest.raises(NotImplementedError, match="atari:Breakout.*not implemented"):
-        make_real_env("atari:Breakout")
     with pytest.raises(ValueError, match="variant"):
         make_real_env("atari:")
     assert "crafter" in known_env_names() and "atari:<Game>" in known_env_names()

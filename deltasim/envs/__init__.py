@@ -21,10 +21,9 @@ def _make_crafter(**kwargs: Any) -> gymnasium.Env:
 
 
 def _make_atari(game: str, **kwargs: Any) -> gymnasium.Env:
-    raise NotImplementedError(
-        f"Atari env 'atari:{game}' is not implemented yet (planned in deltasim/envs/atari.py: "
-        "64x64 RGB, frame skip 4, no sticky actions); only 'crafter' is available now"
-    )
+    from deltasim.envs.atari import make_atari_env
+
+    return make_atari_env(game, **kwargs)
 
 
 REAL_ENVS: dict[str, Callable[..., gymnasium.Env]] = {"crafter": _make_crafter}
@@ -40,7 +39,10 @@ def known_env_names() -> list[str]:
 
 
 def make_real_env(name: str, **kwargs: Any) -> gymnasium.Env:
-    """Build one real environment by name (`"crafter"`, later `"atari:Breakout"`); kwargs go to the env."""
+    """Build one real environment by name (`"crafter"`, `"atari:Breakout"`); kwargs go to the env.
+
+    Atari kwargs: `mode` ("train" | "test"), `seed`, `size`, `max_raw_frames`, `render_mode`
+    (see `deltasim.envs.atari.make_atari_env`)."""
     if name in REAL_ENVS:
         return REAL_ENVS[name](**kwargs)
     family, sep, variant = name.partition(":")
