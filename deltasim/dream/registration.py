@@ -22,8 +22,9 @@ from deltasim.dream.single_env import DreamEnv
 from deltasim.dream.starts import StartBank, StartContexts, StoreStarts
 from deltasim.models.build import WorldModelComponents, build_components
 
-DREAM_ENV_IDS: dict[str, str] = {"DeltaIris-Crafter-v0": "crafter"}
-"""Registered dream env id -> the real env its checkpoints must be trained on."""
+DREAM_ENV_IDS: dict[str, str] = {"DeltaIris-Crafter-v0": "crafter", "DeltaIris-Atari-v0": "atari:*"}
+"""Registered dream env id -> the real env its checkpoints must be trained on (`family:*`: any game of the
+family; the game comes from the checkpoint)."""
 
 DEFAULT_CHECKPOINTS: dict[str, Path] = {
     "crafter": Path(__file__).resolve().parents[2] / "checkpoints" / "crafter-cpu.safetensors"
@@ -55,9 +56,16 @@ def resolve_checkpoint(ckpt: str | Path | Checkpoint | None, env_id: str) -> Che
         if not isinstance(ckpt, str | Path):
             raise TypeError(f"ckpt must be a path to a .safetensors checkpoint, got {type(ckpt).__name__}")
         ckpt = load_checkpoint(ckpt)
-    if ckpt.env_id != env_id:
+    if not env_matches(ckpt.env_id, env_id):
         raise CheckpointError(f"{ckpt.path}: trained for env {ckpt.env_id!r}, not {env_id!r}")
     return ckpt
+
+
+def env_matches(trained_on: str, wanted: str) -> bool:
+    """Whether a checkpoint trained on `trained_on` serves `wanted` (`atari:*` matches every Atari game)."""
+    if wanted.endswith(":*"):
+        return trained_on.startswith(wanted[:-1]) and len(trained_on) > len(wanted) - 1
+    return trained_on == wanted
 
 
 def make_dream_vector_env(
@@ -79,8 +87,8 @@ def make_dream_vector_env(
     components = load_components(ckpt, device)
     if store is not None:
         store = store if isinstance(store, EpisodeStore) else EpisodeStore.open(store)
-        if store.env_id != env_id:
-            raise ValueError(f"store {store.root} holds {store.env_id!r} episodes, not {env_id!r}")
+        if store.env_id != ckpt.env_id:
+            raise ValueError(f"store {store.root} holds {store.env_id!r} episodes, not {ckpt.env_id!r}")
         starts = StoreStarts(SegmentSampler(store, "train", alpha=ckpt.config.sampler.alpha), burn_in)
     else:
         try:
@@ -89,7 +97,7 @@ def make_dream_vector_env(
             raise CheckpointError(f"{ckpt.path}: has no start bank; pass store=PATH to start from real data") \
                 from None
     return DreamVectorEnv(components.tokenizer, components.world_model, starts, num_envs=num_envs,
-                          device=device, env_id=env_id, **kwargs)
+                          device=device, env_id=ckpt.env_id, **kwargs)
 
 
 def _vector_entry_point(env_id: str):

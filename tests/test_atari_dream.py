@@ -1,0 +1,42 @@
+"""DeltaIris-Atari-v0: the game comes from the checkpoint; a Crafter checkpoint is refused."""
+
+import gymnasium as gym
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import deltasim  # noqa: F401
+from deltasim.checkpoint import CheckpointError
+from deltasim.data.collector import Collector
+from deltasim.data.policies import RandomPolicy
+from deltasim.data.store import EpisodeStore
+from deltasim.envs import make_real_vector_env
+from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
+
+
+@pytest.fixture(scope="module")
+def breakout_ckpt(tmp_path_factory):
+    root = tmp_path_factory.mktemp("breakout")
+    store = EpisodeStore.create(root / "store", env_id="atari:Breakout")
+    env = make_real_vector_env("atari:Breakout", 2, seed=0, max_raw_frames=400)
+    Collector(env, store).collect(RandomPolicy(env.single_action_space.n, seed=0), num_steps=120, progress=False)
+    env.close()
+    stage = WorldModelStageConfig(data=root / "store", out=root / "wm.safetensors", preset="tiny", device="cpu",
+                                  tokenizer_steps=2, world_model_steps=2, eval_batches=1, progress=False)
+    return train_world_model(stage)
+
+
+def test_atari_dream_env_from_checkpoint(breakout_ckpt):
+    env = gym.make("DeltaIris-Atari-v0", ckpt=breakout_ckpt)
+    assert env.action_space.n == 4  # Breakout's minimal action set
+    check_env(env.unwrapped)
+    envs = gym.make_vec("DeltaIris-Atari-v0", num_envs=3, ckpt=breakout_ckpt)
+    assert envs.env_id == "atari:Breakout"
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (3, 64, 64, 3)
+
+
+def test_ids_refuse_each_others_checkpoints(breakout_ckpt, tiny_ckpt):
+    with pytest.raises(CheckpointError, match="trained for env 'crafter', not 'atari:\\*'"):
+        gym.make("DeltaIris-Atari-v0", ckpt=tiny_ckpt)
+    with pytest.raises(CheckpointError, match="trained for env 'atari:Breakout', not 'crafter'"):
+        gym.make("DeltaIris-Crafter-v0", ckpt=breakout_ckpt)
