@@ -148,6 +148,96 @@ class SamplerConfig:
 
 
 @dataclass
+class ActorCriticConfig:
+    """The actor-critic network and its learning in imagination (Crafter values of the reference)."""
+
+    num_actions: int = CRAFTER_NUM_ACTIONS
+    """Size of the discrete action space A."""
+    encoder: ConvNetConfig = field(default_factory=lambda: ConvNetConfig(channels=32))
+    """Frame CNN: half the tokenizer width (32, 32, 64, 64, 128 channels) in the paper."""
+    encoder_latent_dim: int = 16
+    """Channels of the CNN's 8x8 output map; the LSTM reads 8*8*latent = 1024 features."""
+    lstm_dim: int = 512
+    """Hidden (and cell) size of the LSTMCell."""
+    critic: Literal["two_hot", "scalar"] = "two_hot"
+    """`two_hot`: 255-bin categorical over symlog values, CE loss (Crafter); `scalar`: one output, MSE (Atari)."""
+    value_bins: int = 255
+    """Two-hot buckets of the critic."""
+    value_range: tuple[float, float] = (-20.0, 20.0)
+    """Bucket range of the critic, in symlog space."""
+    gamma: float = 0.997
+    """Discount factor (Atari: 0.995)."""
+    lam: float = 0.95
+    """lambda of the lambda-returns."""
+    entropy_weight: float = 0.001
+    """Weight of the entropy bonus (Atari: 0.002)."""
+    tau: float = 0.995
+    """Polyak factor of the target network: target <- tau * target + (1 - tau) * online."""
+    horizon: int = 15
+    """Imagined steps per rollout (Atari: 20)."""
+    burn_in: int = 5
+    """Real frames fed to the LSTMs before imagining (segments of burn_in + 1 frames)."""
+    batch_size: int = 86
+    """Imagined rollouts per update (Atari: 64)."""
+    lr: float = 1e-4
+    """Adam learning rate (no weight decay)."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip."""
+    steps_per_epoch: int = 500
+    """Actor-critic updates per epoch of the Dyna loop (Atari: 200)."""
+
+
+@dataclass
+class DynaConfig:
+    """The epoch loop of `train_agent.py`: collect real steps, train the three components, evaluate (facts 5.1)."""
+
+    epochs: int = 1000
+    """Epochs of the whole run (epoch 1 collects at random)."""
+    collect_until_epoch: int | None = 991
+    """Last epoch that collects real experience (None: every epoch collects)."""
+    num_train_envs: int = 16
+    """Real envs stepped together during collection."""
+    collect_steps_first_epoch: int = 100_000
+    """Real steps (all envs together) collected by the random policy in epoch 1."""
+    collect_steps_per_epoch: int = 10_000
+    """Real steps collected by the current policy in each later epoch."""
+    epsilon: float = 0.01
+    """Per-env probability of a uniform random action during collection (after epoch 1)."""
+    vectorization: Literal["sync", "async"] = "async"
+    """`async`: one worker process per real env; `sync`: all envs in the training process."""
+    env_length: int | None = None
+    """Episode length limit of the real train and test envs (None: the env's default, 10 000 for Crafter)."""
+    flush_every: int = 16_000
+    """Real steps between writes of the running (incomplete) episodes, so a killed run loses at most these."""
+    tokenizer_start_epoch: int = 1
+    """First epoch that trains the tokenizer."""
+    world_model_start_epoch: int = 1
+    """First epoch that trains the world model."""
+    agent_start_epoch: int = 1
+    """First epoch that trains the agent in the dream."""
+    eval_every: int = 50
+    """Epochs between evaluations in the real test envs (the last epoch is always evaluated)."""
+    num_test_envs: int = 32
+    """Real test envs stepped together during an evaluation."""
+    eval_episodes: int = 64
+    """Test episodes per evaluation."""
+    eval_temperature: float = 1.0
+    """Sampling temperature of the policy in evaluation (epsilon is 0)."""
+    sb3_num_envs: int = 16
+    """Dream envs an SB3 agent (`--agent sb3:NAME`) learns in."""
+    sb3_steps_per_epoch: int | None = None
+    """Imagined steps per epoch for an SB3 agent (None: the native agent's updates x batch x horizon)."""
+    sb3_n_steps: int = 64
+    """`n_steps` of on-policy SB3 algorithms (PPO, A2C): steps per env between updates."""
+    sb3_batch_size: int = 256
+    """`batch_size` of SB3 algorithms that take one."""
+    sb3_buffer_size: int = 50_000
+    """Replay-buffer size of off-policy SB3 algorithms (DQN): 64x64x3 frames take 12 kB each, twice."""
+    sb3_dream_horizon: int = 100
+    """Dream episodes of an SB3 agent are truncated after this many steps."""
+
+
+@dataclass
 class DeltaIrisConfig:
     """Everything needed to rebuild a trained system: components, optimisation and sampling."""
 
@@ -167,6 +257,10 @@ class DeltaIrisConfig:
     """World-model optimisation."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     """Segment sampling."""
+    actor_critic: ActorCriticConfig = field(default_factory=ActorCriticConfig)
+    """The native LSTM actor-critic and its learning in imagination."""
+    dyna: DynaConfig = field(default_factory=DynaConfig)
+    """The epoch loop of `train_agent.py`."""
     autocast_bf16: bool = True
     """Train under bf16 autocast where the hardware runs it fast (CUDA; CPUs with AVX-512 BF16/AMX)."""
 
@@ -216,6 +310,28 @@ def _cpu() -> DeltaIrisConfig:
         ),
         tokenizer_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8, seq_len=4),
         world_model_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8),
+        # A C=16 CNN costs ~8 ms per 64x64 frame forward on these cores, so the actor-critic CNN is 8 wide.
+        actor_critic=ActorCriticConfig(
+            encoder=ConvNetConfig(channels=8, norm_groups=8), lstm_dim=256, batch_size=16, steps_per_epoch=30
+        ),
+        # Measured (1 thread on a shared 2-core AVX2 machine): a 16 x 15 imagined update ~6.6 s, tokenizer step
+        # ~0.7 s, world-model step ~2 s, 1000 collected steps ~5 s, 8 test episodes ~10 s.
+        dyna=DynaConfig(
+            epochs=12,
+            collect_until_epoch=None,
+            num_train_envs=4,
+            collect_steps_first_epoch=5000,
+            collect_steps_per_epoch=1000,
+            vectorization="sync",
+            flush_every=500,
+            eval_every=2,
+            num_test_envs=4,
+            eval_episodes=8,
+            sb3_num_envs=8,
+            sb3_n_steps=32,
+            sb3_batch_size=64,
+            sb3_dream_horizon=50,
+        ),
     )
 
 
@@ -232,8 +348,35 @@ def _tiny() -> DeltaIrisConfig:
             frame_cnn=tiny_cnn,
             frame_cnn_latent_dim=1,
         ),
-        tokenizer_optim=OptimConfig(steps_first_epoch=20, steps_per_epoch=5, batch_size=4, seq_len=8),
-        world_model_optim=OptimConfig(steps_first_epoch=20, steps_per_epoch=5, batch_size=4, seq_len=8),
+        tokenizer_optim=OptimConfig(steps_first_epoch=10, steps_per_epoch=5, batch_size=4, seq_len=8),
+        world_model_optim=OptimConfig(steps_first_epoch=10, steps_per_epoch=5, batch_size=4, seq_len=8),
+        actor_critic=ActorCriticConfig(
+            encoder=ConvNetConfig(channels=4, norm_groups=4),
+            encoder_latent_dim=2,
+            lstm_dim=32,
+            horizon=4,
+            burn_in=2,
+            batch_size=4,
+            steps_per_epoch=3,
+        ),
+        dyna=DynaConfig(
+            epochs=2,
+            collect_until_epoch=None,
+            num_train_envs=2,
+            collect_steps_first_epoch=160,
+            collect_steps_per_epoch=80,
+            vectorization="sync",
+            env_length=40,
+            flush_every=40,
+            eval_every=1,
+            num_test_envs=2,
+            eval_episodes=2,
+            sb3_num_envs=2,
+            sb3_steps_per_epoch=64,
+            sb3_n_steps=32,
+            sb3_batch_size=32,
+            sb3_dream_horizon=8,
+        ),
     )
 
 

@@ -131,3 +131,35 @@ def test_cli_entry_point_and_bad_store(store_dir, tmp_path):
     bad = subprocess.run(cmd[:3] + [str(tmp_path)] + cmd[4:], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0
     assert str(tmp_path) in bad.stderr
+
+
+def test_warm_start_loads_the_checkpoint_tokenizer_and_keeps_it(store_dir, tiny_ckpt, tmp_path):
+    source = load_checkpoint(tiny_ckpt).state_dict("tokenizer")
+    fresh = WorldModelStage(_stage(store_dir, tmp_path / "fresh.safetensors", tokenizer_steps=0))
+    fresh_state = fresh.components.tokenizer.state_dict()
+    assert any(not torch.equal(fresh_state[k], v) for k, v in source.items())  # a trained tokenizer differs
+
+    out = tmp_path / "warm.safetensors"
+    stage = WorldModelStage(
+        _stage(
+            store_dir, out, tokenizer_steps=0, world_model_steps=2, use_i_tokens=False, init_from=tiny_ckpt
+        )
+    )
+    loaded = stage.components.tokenizer.state_dict()
+    assert all(torch.equal(loaded[k], v) for k, v in source.items())
+    stage.run()  # world-model updates must leave the frozen tokenizer (and its codebook) untouched
+    written = load_checkpoint(out)
+    assert all(torch.equal(written.state_dict("tokenizer")[k], v) for k, v in source.items())
+    assert written.provenance["init_from"] == str(tiny_ckpt) and written.provenance["tokenizer_steps"] == 0
+    assert not written.config.world_model.use_i_tokens
+
+
+def test_warm_start_rejects_unknown_components_and_other_tokenizer_kinds(store_dir, tiny_ckpt, tmp_path):
+    with pytest.raises(ValueError, match="init_components"):
+        WorldModelStage(
+            _stage(store_dir, tmp_path / "a.safetensors", init_from=tiny_ckpt, init_components=("agent",))
+        )
+    with pytest.raises(CheckpointError, match="'delta' tokenizer"):
+        WorldModelStage(
+            _stage(store_dir, tmp_path / "b.safetensors", init_from=tiny_ckpt, tokenizer_kind="iris")
+        )

@@ -3,8 +3,9 @@
 The vector env must autoreset in SAME_STEP mode (what `make_real_vector_env` builds): then every
 `step()` is a real transition for every env, and the final info of an ended episode comes in
 `info["final_info"]`. Each env's transitions are buffered; an ended episode is written to the store
-as complete. When `collect()` returns, every episode still running is written as *incomplete*; its id
-is kept, so the next `collect()` continues the same episode and rewrites it under the same id.
+as complete. When `collect()` returns (and every `flush_every` steps, if set), every episode still running
+is written as *incomplete*; its id is kept, so the next `collect()` continues the same episode and rewrites
+it under the same id.
 """
 
 from __future__ import annotations
@@ -116,8 +117,16 @@ class Collector:
     """
 
     def __init__(
-        self, vector_env: gymnasium.vector.VectorEnv, store: EpisodeStore, split: str = "train"
+        self,
+        vector_env: gymnasium.vector.VectorEnv,
+        store: EpisodeStore,
+        split: str = "train",
+        flush_every: int | None = None,
     ) -> None:
+        """`flush_every`: also write the running episodes (incomplete) every that many steps (all envs
+        together), so a process killed mid-call loses at most that many steps; None: only at the end."""
+        if flush_every is not None and flush_every <= 0:
+            raise ValueError(f"Collector: flush_every must be positive or None, got {flush_every}")
         mode = vector_env.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
             raise ValueError(
@@ -130,6 +139,8 @@ class Collector:
         self.num_envs = vector_env.num_envs
         self._obs: np.ndarray | None = None  # (N, H, W, C) current observation of each env
         self._running = [_Running() for _ in range(self.num_envs)]
+        self.flush_every = flush_every
+        self._since_flush = 0
         self.total_steps = 0
         """Real transitions collected over all calls."""
 
@@ -171,6 +182,7 @@ class Collector:
     def _write_in_progress(self) -> list[int]:
         """Write every running episode as incomplete (same id as before, if any); returns their ids."""
         ids = []
+        self._since_flush = 0
         for run in self._running:
             if run.actions:
                 run.episode_id = self.store.put(
@@ -225,6 +237,9 @@ class Collector:
         if ended:
             reset_policy(policy, ended)
         self._obs = next_obs
+        self._since_flush += self.num_envs
+        if self.flush_every is not None and self._since_flush >= self.flush_every:
+            self._write_in_progress()
         return len(ended)
 
     def _finish(self, i: int, terminated: bool, truncated: bool, report: CollectionReport) -> None:

@@ -18,7 +18,7 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from deltasim.checkpoint import save_checkpoint
+from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
@@ -70,6 +70,11 @@ class WorldModelStageConfig:
     """TensorBoard logs, PNGs, eval JSON and training state; default `<out>.run/`."""
     resume: bool = False
     """Continue from the training state in `run_dir`."""
+    init_from: Path | None = None
+    """Warm start: load `init_components` from this checkpoint before training (a resumed state wins)."""
+    init_components: tuple[str, ...] = ("tokenizer",)
+    """Components `init_from` provides: `tokenizer` and/or `world_model` (e.g. a trained tokenizer with
+    `tokenizer_steps=0`, so several world models train on the same tokens)."""
     progress: bool = True
     """Show a tqdm progress bar."""
 
@@ -102,6 +107,8 @@ class WorldModelStage:
         self.config = resolve_model_config(stage, self.store.env_id, self.device)
         torch.manual_seed(stage.seed)
         self.components: WorldModelComponents = build_components(self.config).to(self.device)
+        if stage.init_from is not None:
+            self._warm_start(stage.init_from, stage.init_components)
         bf16 = self.config.autocast_bf16
         self.tok_trainer = TokenizerTrainer(
             self.components.tokenizer, self.config.tokenizer_optim, self.device, bf16
@@ -151,6 +158,22 @@ class WorldModelStage:
         )
         return tok, wm
 
+    def _warm_start(self, path: Path, components: tuple[str, ...]) -> None:
+        """Load `components` of checkpoint `path` into the fresh models (strict names and shapes)."""
+        modules = self.components.modules()
+        unknown = sorted(set(components) - set(modules))
+        if unknown or not components:
+            raise ValueError(f"init_components {list(components)}: choose one or more of {sorted(modules)}")
+        ckpt = load_checkpoint(path)
+        for name in components:
+            ours, theirs = getattr(self.config, name), getattr(ckpt.config, name)
+            if name == "tokenizer" and ours.kind != theirs.kind:
+                raise CheckpointError(
+                    f"{path}: holds a {theirs.kind!r} tokenizer, this run builds {ours.kind!r}"
+                )
+            ckpt.load_into(name, modules[name])
+        print(f"warm start: loaded {', '.join(components)} from {path}")
+
     def _trainers(self) -> dict[str, ComponentTrainer]:
         return {"tokenizer": self.tok_trainer, "world_model": self.wm_trainer}
 
@@ -198,12 +221,19 @@ class WorldModelStage:
             "train_episodes": self.store.num_episodes("train"),
             "tokenizer_steps": self.tok_trainer.steps,
             "world_model_steps": self.wm_trainer.steps,
+            "init_from": None if self.stage.init_from is None else str(self.stage.init_from),
+            "init_components": list(self.stage.init_components) if self.stage.init_from else [],
             "wall_s": round(self.wall_s, 1),
             "eval": self.history[-1] if self.history else {},
         }
         bank = make_start_bank(self.store, num=32, burn_in=5, seed=self.stage.seed)
-        save_checkpoint(path, self.config, self.components.modules(), extra_tensors=bank.to_tensors(),
-                        provenance=provenance)
+        save_checkpoint(
+            path,
+            self.config,
+            self.components.modules(),
+            extra_tensors=bank.to_tensors(),
+            provenance=provenance,
+        )
 
     def run(self) -> Path:
         """Train the remaining updates, evaluate, and write the checkpoint; returns its path."""

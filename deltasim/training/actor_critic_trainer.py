@@ -1,0 +1,142 @@
+"""One actor-critic update in imagination (facts sheet 4.2), rolled out in the dream vector env itself.
+
+The trainer owns ONE `DreamVectorEnv` in tensor mode with `num_envs` = the batch size, built on the live
+tokenizer and world model (eval mode, no gradient through the env). Per update it samples real segments of
+burn_in + 1 frames, resets every dream row from them (`reset(options={"starts": ...})`), burns the online and
+target LSTMs in on the first burn_in frames (padding masked), and imagines `horizon` steps from the last,
+real frame with `rollout_loss`. The target network is Polyak-averaged after the loss and before the Adam step.
+There is no second imagination code path: SB3 agents and this trainer step the same env class.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode
+
+from deltasim.config import ActorCriticConfig
+from deltasim.dream.dream_env import DreamVectorEnv
+from deltasim.dream.starts import StartBank, StartContexts, StartSource
+from deltasim.models.actor_critic import ActorCritic, frames_from_uint8, make_target_network, polyak_update
+from deltasim.training.actor_critic_loss import rollout_loss
+from deltasim.training.component_trainer import StepResult
+from deltasim.training.optim import optimizer_step
+
+
+class ActorCriticTrainer:
+    """Adam on the online actor-critic, a Polyak target, and a tensor-mode dream env of `batch_size` rows."""
+
+    def __init__(
+        self,
+        actor_critic: ActorCritic,
+        tokenizer: torch.nn.Module,
+        world_model: torch.nn.Module,
+        starts: StartSource,
+        config: ActorCriticConfig,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        if config.horizon < 1 or config.batch_size < 1 or config.burn_in < 0:
+            raise ValueError(
+                f"ActorCriticTrainer: need horizon >= 1, batch_size >= 1, burn_in >= 0; got {config.horizon}, "
+                f"{config.batch_size}, {config.burn_in}"
+            )
+        self.device = torch.device(device)
+        self.config = config
+        self.online = actor_critic.to(self.device)
+        self.target = make_target_network(self.online)
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr)
+        self.starts = starts
+        self.tokenizer, self.world_model = tokenizer, world_model
+        # horizon + 1: no row is truncated inside a rollout; a terminated row restarts from this batch's
+        # contexts (never drawing, and counting, extra segments from the store), and is masked anyway.
+        self.env = DreamVectorEnv(
+            tokenizer,
+            world_model,
+            starts,
+            num_envs=config.batch_size,
+            device=self.device,
+            horizon=config.horizon + 1,
+            autoreset_mode=AutoresetMode.NEXT_STEP,
+            tensor_mode=True,
+            render_mode=None,
+        )
+        self.env.generator.manual_seed(seed)
+        self.env.np_random = np.random.default_rng(seed)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed + 1)
+        self._rng = np.random.default_rng(seed + 2)
+        self.steps = 0
+
+    def sample_contexts(self) -> StartContexts:
+        """`batch_size` real contexts of burn_in transitions from the start source."""
+        return self.starts.sample(self.config.batch_size, self._rng)
+
+    def train_step(self, contexts: StartContexts | None = None) -> StepResult:
+        """One update: imagine from `contexts` (sampled when None), Polyak the target, step Adam."""
+        config, b = self.config, self.config.batch_size
+        contexts = self.sample_contexts() if contexts is None else contexts
+        if len(contexts) != b or contexts.burn_in != config.burn_in:
+            raise ValueError(
+                f"ActorCriticTrainer.train_step: need {b} contexts of {config.burn_in} burn-in transitions, "
+                f"got {len(contexts)} of {contexts.burn_in}"
+            )
+        self.tokenizer.eval()
+        self.world_model.eval()
+        self.env.starts = StartBank(contexts)
+        obs, _ = self.env.reset(options={"starts": contexts})  # (B, 64, 64, 3) uint8: the last, real frame
+        past = contexts.float_frames(self.device)[:, :-1]  # (B, n, 3, 64, 64)
+        past_mask = contexts.mask[:, :-1].to(self.device)  # (B, n)
+        online_state = self.online.burn_in(past, past_mask, self.online.initial_state(b))
+        target_state = self.target.burn_in(past, past_mask, self.target.initial_state(b))
+
+        imagined = torch.zeros(b, device=self.device)  # undiscounted reward up to the first end
+        alive = torch.ones(b, dtype=torch.bool, device=self.device)
+
+        def step_fn(actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            nonlocal imagined, alive
+            next_obs, rewards, terminated, _, _ = self.env.step(actions)
+            imagined = imagined + rewards * alive
+            alive = alive & ~terminated
+            return frames_from_uint8(next_obs, self.device), rewards, terminated
+
+        self.online.train()
+        losses = rollout_loss(
+            self.online,
+            self.target,
+            frames_from_uint8(obs, self.device),
+            step_fn,
+            config.horizon,
+            config,
+            online_state,
+            target_state,
+            self.generator,
+        )
+        polyak_update(self.target, self.online, config.tau)
+        grad_norm = optimizer_step(losses.total, self.online, self.optimizer, config.grad_clip)
+        self.online.eval()
+        self.steps += 1
+        metrics = dict(losses.metrics)
+        metrics["imagined_return"] = float(imagined.mean())
+        return StepResult(loss=float(losses.total.detach()), grad_norm=grad_norm, metrics=metrics)
+
+    # ------------------------------------------------------------------ resume
+    def state_extra(self) -> dict[str, Any]:
+        """JSON-serialisable counters and RNG states (the modules and optimizer are saved separately)."""
+        return {
+            "steps": self.steps,
+            "generator": self.generator.get_state().tolist(),
+            "env_generator": self.env.generator.get_state().tolist(),
+            "env_np_random": self.env.np_random.bit_generator.state,
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def load_extra(self, extra: dict[str, Any]) -> None:
+        """Restore what `state_extra` returned."""
+        self.steps = int(extra["steps"])
+        self.generator.set_state(torch.tensor(extra["generator"], dtype=torch.uint8))
+        self.env.generator.set_state(torch.tensor(extra["env_generator"], dtype=torch.uint8))
+        self.env.np_random.bit_generator.state = extra["env_np_random"]
+        self._rng.bit_generator.state = extra["rng"]

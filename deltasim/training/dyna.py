@@ -1,0 +1,304 @@
+"""The full Dyna loop of `train_agent.py` (facts sheet 5.1): per epoch, collect real steps with the current
+policy, train the tokenizer, the world model and the agent (in the dream), evaluate in real test envs every k
+epochs, checkpoint. Epoch 1 collects with uniformly random actions and does not update sampling counts.
+
+Run directory: `config.json` (resolved), `store/` (the episode store), `tensorboard/`, `latest.safetensors`
+(checkpoint), `train_state.safetensors` + `progress.json` (resume), `eval/epoch_XXXX.json`, `summary.md`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.tensorboard import SummaryWriter
+from tqdm.auto import tqdm
+
+from deltasim.checkpoint import save_checkpoint
+from deltasim.config import DeltaIrisConfig
+from deltasim.data.collector import Collector
+from deltasim.data.policies import EpsilonGreedy, RandomPolicy
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.starts import StoreStarts, make_start_bank
+from deltasim.envs import make_real_vector_env, spawn_env_seeds
+from deltasim.eval.real_eval import evaluate_policy
+from deltasim.models.build import build_components
+from deltasim.training import run_report
+from deltasim.training.agents import make_agent, mean_metrics
+from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
+from deltasim.training.optim import resolve_device
+from deltasim.training.run_config import TrainAgentConfig, resolve_run
+from deltasim.training.run_state import PHASES, RunProgress, RunState
+from deltasim.training.state import rng_state, set_rng_state
+
+
+class DynaLoop:
+    """One run: store, models, trainers, agent, logging and resumable state. `run()` does the work."""
+
+    def __init__(self, options: TrainAgentConfig, config: DeltaIrisConfig | None = None) -> None:
+        """`config` replaces the preset of a fresh run (e.g. a tiny config with fewer steps)."""
+        self.options, self.config, self.run_dir, resuming = resolve_run(options, config)
+        opts, cfg, dyna = self.options, self.config, self.config.dyna
+        if opts.threads:
+            torch.set_num_threads(opts.threads)
+        self.device = resolve_device(opts.device)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        run_report.write_json(
+            self.run_dir / "config.json",
+            {"run": dataclasses.asdict(opts), "model": json.loads(cfg.to_json())},
+        )
+        random.seed(opts.seed)
+        np.random.seed(opts.seed)
+        torch.manual_seed(opts.seed)
+        self.store = EpisodeStore.create(self.run_dir / "store", env_id=cfg.env_id, exist_ok=True)
+        self.components = build_components(cfg).to(self.device)
+        bf16 = cfg.autocast_bf16
+        self.tok_trainer = TokenizerTrainer(self.components.tokenizer, cfg.tokenizer_optim, self.device, bf16)
+        self.wm_trainer = WorldModelTrainer(
+            self.components.world_model, self.components.tokenizer, cfg.world_model_optim, self.device, bf16
+        )
+        self.sampler = SegmentSampler(self.store, "train", alpha=cfg.sampler.alpha, seed=opts.seed)
+        self.starts = StoreStarts(self.sampler, burn_in=cfg.actor_critic.burn_in)
+        self.agent = make_agent(
+            opts.agent,
+            cfg,
+            self.components.tokenizer,
+            self.components.world_model,
+            self.starts,
+            self.device,
+            opts.seed,
+            self.run_dir / "tensorboard" / "sb3",
+        )
+        self.env_kwargs = {} if dyna.env_length is None else {"length": dyna.env_length}
+        self.state = RunState(self.run_dir)
+        self.progress = RunProgress()
+        self.frames_at_state = 0
+        if resuming and self.state.exists():
+            self._load_state()
+        self.progress.restarts += int(resuming)
+        self.writer = SummaryWriter(str(self.run_dir / "tensorboard"))  # flushed after every phase
+        self.collector: Collector | None = None
+
+    # ------------------------------------------------------------------ state
+    def _modules(self) -> dict:
+        return {**self.components.modules(), **self.agent.state_modules()}
+
+    def _optimizers(self) -> dict:
+        return {
+            "tokenizer": self.tok_trainer.optimizer,
+            "world_model": self.wm_trainer.optimizer,
+            **self.agent.optimizers(),
+        }
+
+    def _save_state(self) -> None:
+        self.frames_at_state = self.store.num_frames("train")
+        extra = {
+            "agent_name": self.agent.name,
+            "steps": {"tokenizer": self.tok_trainer.steps, "world_model": self.wm_trainer.steps},
+            "agent": self.agent.state_extra(),
+            "sampler": self.sampler.state_dict(),
+            "rng": rng_state(),
+            "store_frames": self.frames_at_state,
+        }
+        self.state.save(self.progress, self._modules(), self._optimizers(), extra)
+
+    def _load_state(self) -> None:
+        self.progress, extra = self.state.load(self._modules(), self._optimizers())
+        if extra["agent_name"] != self.agent.name:
+            raise ValueError(
+                f"{self.state.path}: saved for agent {extra['agent_name']!r}, not {self.agent.name!r}"
+            )
+        self.tok_trainer.steps = extra["steps"]["tokenizer"]
+        self.wm_trainer.steps = extra["steps"]["world_model"]
+        self.agent.load_extra(extra["agent"])
+        self.sampler.load_state_dict(extra["sampler"])
+        set_rng_state(extra["rng"])
+        self.frames_at_state = int(extra["store_frames"])
+        print(f"resuming {self.run_dir} at epoch {self.progress.epoch}, finished phases {self.progress.done}")
+
+    # ------------------------------------------------------------------ loop
+    def run(self) -> Path:
+        """Run the remaining epochs; returns the run directory."""
+        try:
+            while self.progress.epoch <= self.config.dyna.epochs:
+                self._run_epoch(self.progress.epoch)
+            self._write_summary()
+        finally:
+            if self.collector is not None:
+                self.collector.env.close()
+            self.writer.close()
+        return self.run_dir
+
+    def _run_epoch(self, epoch: int) -> None:
+        self.progress.start_epoch()
+        for phase in PHASES:
+            if phase in self.progress.done:
+                continue
+            start = time.perf_counter()
+            getattr(self, f"_{phase}")(epoch)
+            seconds = time.perf_counter() - start
+            self.writer.add_scalar(f"time/{phase}_s", seconds, epoch)
+            self.progress.finish(phase, seconds)
+            self._save_state()
+            self.writer.flush()
+
+    def _seed(self, *keys: int) -> int:
+        return int(
+            np.random.SeedSequence([self.options.seed, self.progress.restarts, *keys]).generate_state(1)[0]
+        )
+
+    def _collect(self, epoch: int) -> None:
+        dyna = self.config.dyna
+        if dyna.collect_until_epoch is not None and epoch > dyna.collect_until_epoch:
+            return
+        target = dyna.collect_steps_first_epoch if epoch == 1 else dyna.collect_steps_per_epoch
+        collected = self.store.num_frames("train") - self.frames_at_state  # > 0 after a kill mid-collect
+        remaining = target - collected
+        if remaining <= 0:
+            return
+        if self.collector is None:
+            seed = spawn_env_seeds(self._seed(0), 1)[0]
+            env = make_real_vector_env(
+                self.config.env_id,
+                dyna.num_train_envs,
+                seed=seed,
+                vectorization_mode=dyna.vectorization,
+                **self.env_kwargs,
+            )
+            self.collector = Collector(env, self.store, "train", flush_every=dyna.flush_every)
+        n, num_actions = dyna.num_train_envs, self.config.actor_critic.num_actions
+        if epoch == 1:
+            policy = RandomPolicy(num_actions, seed=self._seed(1, epoch))
+        else:
+            acting = self.agent.policy(n, seed=self._seed(2, epoch))
+            arm = getattr(acting, "arm_burn_in", None)
+            if arm is not None and self.collector.total_steps > 0:
+                arm(*self.collector.recent_frames(self.config.actor_critic.burn_in))
+            policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=self._seed(3, epoch))
+        report = self.collector.collect(policy, num_steps=remaining, progress=self.options.progress)
+        stats = {
+            "steps": report.steps,
+            "episodes": report.episodes,
+            "steps_per_s": report.steps_per_second,
+            "frames_total": self.store.num_frames("train"),
+        }
+        if report.summary is not None:
+            s = report.summary
+            stats.update(
+                return_mean=s.mean_return, length_mean=s.mean_length, crafter_score=s.crafter_score_percent
+            )
+            self.writer.add_scalar("return/real_collect", s.mean_return, epoch)
+            self.writer.add_scalar(
+                "return/real_collect_reward_per_step", s.mean_return / s.mean_length, epoch
+            )
+            self.progress.epoch_metrics["collect_return"] = s.mean_return
+        run_report.log_scalars(self.writer, "collect", stats, epoch)
+
+    def _train_component(self, epoch: int, name: str, trainer, start_epoch: int) -> None:
+        if epoch < start_epoch:
+            return
+        optim = trainer.config
+        steps = optim.steps_first_epoch if epoch == 1 else optim.steps_per_epoch
+        results = []
+        for _ in tqdm(range(steps), desc=f"epoch {epoch} {name}", disable=not self.options.progress):
+            batch = self.sampler.sample(name, optim.batch_size, optim.seq_len, update_counts=epoch > 1)
+            results.append(trainer.train_step(batch))
+        run_report.log_scalars(self.writer, f"train/{name}", mean_metrics(results), epoch)
+
+    def _tokenizer(self, epoch: int) -> None:
+        self._train_component(epoch, "tokenizer", self.tok_trainer, self.config.dyna.tokenizer_start_epoch)
+
+    def _world_model(self, epoch: int) -> None:
+        self._train_component(epoch, "world_model", self.wm_trainer, self.config.dyna.world_model_start_epoch)
+
+    def _agent(self, epoch: int) -> None:
+        if epoch < self.config.dyna.agent_start_epoch:
+            return
+        metrics = self.agent.train_in_dream(update_counts=epoch > 1)
+        run_report.log_scalars(self.writer, "train/agent", metrics, epoch)
+        if "imagined_return" in metrics:
+            self.writer.add_scalar("return/imagined", metrics["imagined_return"], epoch)
+            self.progress.epoch_metrics["imagined_return"] = metrics["imagined_return"]
+        if "imagined_reward_per_step" in metrics:
+            self.writer.add_scalar(
+                "return/imagined_reward_per_step", metrics["imagined_reward_per_step"], epoch
+            )
+
+    def _eval(self, epoch: int) -> None:
+        dyna = self.config.dyna
+        if epoch % dyna.eval_every != 0 and epoch != dyna.epochs:
+            return
+        policy = self.agent.policy(
+            dyna.num_test_envs, temperature=dyna.eval_temperature, seed=self._seed(4, epoch)
+        )
+        evaluation = evaluate_policy(
+            policy,
+            self.config.env_id,
+            dyna.num_test_envs,
+            dyna.eval_episodes,
+            seed=self._seed(5, epoch),
+            vectorization_mode=dyna.vectorization,
+            **self.env_kwargs,
+        )
+        frames = self.store.num_frames("train")
+        run_report.log_evaluation(self.writer, evaluation, epoch)
+        run_report.write_json(
+            run_report.eval_path(self.run_dir, epoch),
+            {"epoch": epoch, "frames": frames, "agent": self.agent.name, **evaluation.to_dict()},
+        )
+        s = evaluation.summary
+        self.progress.evals.append(
+            {
+                "epoch": epoch,
+                "frames": frames,
+                "return": s.mean_return,
+                "length": s.mean_length,
+                "crafter_score": s.crafter_score_percent,
+                "imagined_return": self.progress.epoch_metrics.get("imagined_return"),
+            }
+        )
+        self._write_summary()
+
+    def _checkpoint(self, epoch: int) -> None:
+        ac = self.config.actor_critic
+        bank = make_start_bank(self.store, num=32, burn_in=ac.burn_in, seed=self.options.seed)
+        provenance = {
+            "epochs": epoch,
+            "train_frames": self.store.num_frames("train"),
+            "train_episodes": self.store.num_episodes("train"),
+            "agent": self.agent.name,
+            "agent_steps": self.agent.steps,
+            "tokenizer_steps": self.tok_trainer.steps,
+            "world_model_steps": self.wm_trainer.steps,
+            "run_dir": str(self.run_dir),
+        }
+        save_checkpoint(
+            self.run_dir / "latest.safetensors",
+            self.config,
+            {**self.components.modules(), **self.agent.modules()},
+            extra_tensors=bank.to_tensors(),
+            provenance=provenance,
+        )
+
+    def _write_summary(self) -> None:
+        header = {
+            "preset": self.config.preset,
+            "agent": self.agent.name,
+            "env": self.config.env_id,
+            "device": str(self.device),
+            "seed": self.options.seed,
+            "epochs planned": self.config.dyna.epochs,
+            "real frames collected": self.store.num_frames("train"),
+        }
+        run_report.write_summary(self.run_dir, self.progress, header)
+
+
+def train_agent(options: TrainAgentConfig, config: DeltaIrisConfig | None = None) -> Path:
+    """Run (or resume) the Dyna loop described by `options`; returns the run directory."""
+    return DynaLoop(options, config).run()

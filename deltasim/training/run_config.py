@@ -1,0 +1,108 @@
+"""The command-line options of `train_agent.py` and how a run's configuration is resolved.
+
+A fresh run takes a preset (chosen from the device unless given) and the overrides; a resumed run reads
+everything back from its `config.json`, so only the device, threads, progress bars and the number of epochs
+can change on resume.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from deltasim.config import DeltaIrisConfig, make_config
+from deltasim.envs import make_real_env
+from deltasim.training.optim import resolve_device
+
+
+@dataclass
+class TrainAgentConfig:
+    """Train a Delta-IRIS world model and an agent in its dream, Dyna-style, on a real env."""
+
+    preset: Literal["tiny", "cpu", "paper"] | None = None
+    """Sizes and step counts; default `paper` on CUDA, `cpu` otherwise. Ignored with --resume."""
+    run_dir: Path | None = None
+    """Run directory (default runs/agent-<time>); must not hold a run already (use --resume)."""
+    resume: Path | None = None
+    """Continue the run in this directory after a stop or a kill (its config.json is used)."""
+    agent: str = "native"
+    """`native` (the LSTM actor-critic) or `sb3:<Algorithm>` (e.g. sb3:PPO, sb3:A2C) trained in the dream."""
+    device: str = "auto"
+    """`auto`, `cpu`, `cuda`, `cuda:1`, ..."""
+    epochs: int | None = None
+    """Override the preset's number of epochs (with --resume: extend or shorten the run)."""
+    env: str = "crafter"
+    """Real env name."""
+    env_length: int | None = None
+    """Override the episode length limit of the real envs."""
+    seed: int = 0
+    """Seed of models, sampler, envs and policies."""
+    threads: int | None = None
+    """torch intra-op threads (default: torch's choice)."""
+    progress: bool = True
+    """Show progress bars."""
+
+
+def check_agent_spec(spec: str) -> None:
+    """ValueError unless `spec` is `native` or `sb3:<Algorithm>` naming an algorithm of stable_baselines3."""
+    if spec == "native":
+        return
+    kind, _, algorithm = spec.partition(":")
+    if kind != "sb3" or not algorithm:
+        raise ValueError(f"unknown agent {spec!r}; use 'native' or 'sb3:<Algorithm>' (e.g. sb3:PPO)")
+    from deltasim.training.agents import sb3_algorithm
+
+    sb3_algorithm(algorithm)
+
+
+def resolve_run(
+    options: TrainAgentConfig, config: DeltaIrisConfig | None = None
+) -> tuple[TrainAgentConfig, DeltaIrisConfig, Path, bool]:
+    """(options, model config, run dir, resuming) from the command line, or from the run's config.json.
+
+    A fresh run uses `config` when given (programmatic use), else the preset; the env's action count and
+    the `epochs` / `env_length` overrides are applied either way."""
+    if options.resume is not None:
+        path = options.resume / "config.json"
+        if not path.is_file():
+            raise ValueError(
+                f"--resume {options.resume}: no config.json there, so it is not a train_agent.py run"
+            )
+        saved = json.loads(path.read_text())
+        run = dict(saved["run"])
+        for key in ("device", "threads", "progress"):
+            run[key] = getattr(options, key)
+        run.update(resume=str(options.resume), run_dir=str(options.resume))
+        config = DeltaIrisConfig.from_json(json.dumps(saved["model"]))
+        if options.epochs is not None:
+            config.dyna.epochs = options.epochs
+        run = TrainAgentConfig(
+            **{k: Path(v) if k in ("run_dir", "resume") and v else v for k, v in run.items()}
+        )
+        return run, config, options.resume, True
+    check_agent_spec(options.agent)
+    run_dir = options.run_dir or Path("runs") / time.strftime("agent-%Y%m%d-%H%M%S")
+    if (run_dir / "config.json").exists():
+        raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+    device = resolve_device(options.device)
+    if config is None:
+        config = make_config(
+            options.preset or ("paper" if device.type == "cuda" else "cpu"), env_id=options.env
+        )
+    config = DeltaIrisConfig.from_json(config.to_json())  # a private copy
+    config.env_id = options.env
+    env = make_real_env(options.env)
+    num_actions = int(env.action_space.n)
+    env.close()
+    config.tokenizer.num_actions = config.world_model.num_actions = config.actor_critic.num_actions = (
+        num_actions
+    )
+    if options.epochs is not None:
+        config.dyna.epochs = options.epochs
+    if options.env_length is not None:
+        config.dyna.env_length = options.env_length
+    return dataclasses.replace(options, run_dir=run_dir), config, run_dir, False

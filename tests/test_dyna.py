@@ -1,0 +1,257 @@
+"""The Dyna loop on real Crafter (tiny preset, short episodes): the actor-critic update in the dream env, a
+2-epoch run end to end, SIGKILL mid-epoch then `--resume`, and an SB3 PPO agent trained in the dream."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from deltasim.checkpoint import load_checkpoint, read_json_header
+from deltasim.config import make_config
+from deltasim.data.collector import Collector
+from deltasim.data.policies import RandomPolicy
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.registration import load_components, make_dream_vector_env
+from deltasim.dream.starts import StoreStarts
+from deltasim.envs import make_real_vector_env
+from deltasim.eval.crafter_score import ACHIEVEMENTS
+from deltasim.models.actor_critic import ActorCritic
+from deltasim.training.actor_critic_trainer import ActorCriticTrainer
+from deltasim.training.dyna import DynaLoop, TrainAgentConfig
+from deltasim.training.run_state import read_progress
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _state_extra(run_dir: Path) -> dict:
+    meta = read_json_header(run_dir / "train_state.safetensors")["__metadata__"]
+    return json.loads(meta["state"])["extra"]
+
+
+def _adam_steps(run_dir: Path, name: str) -> float:
+    tensors = load_file(str(run_dir / "train_state.safetensors"))
+    return float(tensors[f"optim.{name}.0.step"])
+
+
+def test_collector_flushes_running_episodes_during_a_call(tmp_path):
+    store = EpisodeStore.create(tmp_path / "store", env_id="crafter")
+    env = make_real_vector_env("crafter", 2, seed=0, length=1000)
+    random_policy, seen = RandomPolicy(17, seed=0), []
+
+    def policy(obs):
+        seen.append(store.num_frames("train"))  # what a process killed now would leave on disk
+        return random_policy(obs)
+
+    try:
+        Collector(env, store, flush_every=20).collect(policy, num_steps=60, progress=False)
+    finally:
+        env.close()
+    assert seen[9] == 0 and seen[10] >= 20 and seen[20] >= 40
+    assert store.num_frames("train") == 60
+
+
+def test_actor_critic_update_in_the_dream_env(tiny_ckpt, crafter_store):
+    ckpt = load_checkpoint(tiny_ckpt)
+    components = load_components(ckpt, "cpu")
+    config = make_config("tiny").actor_critic
+    sampler = SegmentSampler(EpisodeStore.open(crafter_store), "train", alpha=5.0, seed=0)
+    torch.manual_seed(0)
+    trainer = ActorCriticTrainer(
+        ActorCritic(config),
+        components.tokenizer,
+        components.world_model,
+        StoreStarts(sampler, config.burn_in),
+        config,
+        "cpu",
+        seed=0,
+    )
+    before = [p.detach().clone() for p in trainer.online.parameters()]
+    result = trainer.train_step()
+    assert math.isfinite(result.loss) and math.isfinite(result.grad_norm) and result.grad_norm > 0
+    assert all(math.isfinite(v) for v in result.metrics.values())
+    assert 1 <= result.metrics["imagined_steps_per_rollout"] <= config.horizon
+    assert any(not torch.equal(a, b) for a, b in zip(before, trainer.online.parameters(), strict=True))
+    online1 = [p.detach().clone() for p in trainer.online.parameters()]
+    target1 = [p.detach().clone() for p in trainer.target.parameters()]
+    trainer.train_step()
+    for t2, t1, o1 in zip(trainer.target.parameters(), target1, online1, strict=True):
+        torch.testing.assert_close(t2, config.tau * t1 + (1 - config.tau) * o1)  # Polyak before the Adam step
+    assert not any(p.requires_grad for p in trainer.target.parameters())
+    # one batch of contexts per update: rows that end mid-rollout restart from it, not from new store samples
+    assert sum(sampler.counts("actor_critic").values()) == 2 * config.batch_size
+    assert trainer.steps == 2
+
+
+def test_tiny_loop_end_to_end(tmp_path):
+    run_dir = tmp_path / "run"
+    options = TrainAgentConfig(run_dir=run_dir, preset="tiny", device="cpu", progress=False)
+    DynaLoop(options).run()
+    for name in (
+        "config.json",
+        "summary.md",
+        "latest.safetensors",
+        "train_state.safetensors",
+        "progress.json",
+    ):
+        assert (run_dir / name).is_file(), name
+    assert (run_dir / "store" / "deltasim-store.json").is_file()
+    progress = read_progress(run_dir)
+    assert progress.epochs_completed == 2 and progress.done == [] and len(progress.evals) == 2
+    config = make_config("tiny")
+    store = EpisodeStore.open(run_dir / "store")
+    dyna = config.dyna
+    assert store.num_frames("train") == dyna.collect_steps_first_epoch + dyna.collect_steps_per_epoch
+    # the resolved config round-trips
+    saved = json.loads((run_dir / "config.json").read_text())
+    assert saved["model"]["preset"] == "tiny" and saved["run"]["agent"] == "native"
+
+    for epoch in (1, 2):
+        report = json.loads((run_dir / "eval" / f"epoch_{epoch:04d}.json").read_text())
+        assert report["epoch"] == epoch and report["n_episodes"] == dyna.eval_episodes
+        assert 0.0 <= report["crafter_score_percent"] <= 100.0
+        assert set(report["success_rates_percent"]) == set(ACHIEVEMENTS)
+        assert all(length <= dyna.env_length for length in report["lengths"])
+    assert "Crafter score" in (run_dir / "summary.md").read_text()
+
+    ckpt = load_checkpoint(run_dir / "latest.safetensors")
+    assert {"tokenizer", "world_model", "actor_critic", "start_bank"} <= ckpt.components()
+    assert (
+        ckpt.provenance["epochs"] == 2
+        and ckpt.provenance["agent_steps"] == 2 * config.actor_critic.steps_per_epoch
+    )
+    net = ActorCritic(ckpt.config.actor_critic)
+    ckpt.load_into("actor_critic", net)
+    env = make_dream_vector_env(ckpt, num_envs=2)  # the checkpoint alone is enough to dream
+    obs, _ = env.reset(seed=0)
+    obs, rewards, *_ = env.step(np.zeros(2, dtype=np.int64))
+    assert obs.shape == (2, 64, 64, 3) and rewards.shape == (2,)
+
+    extra = _state_extra(run_dir)
+    tok = config.tokenizer_optim
+    assert extra["steps"]["tokenizer"] == tok.steps_first_epoch + tok.steps_per_epoch
+    # epoch 1 does not update sampling counts; epoch 2 does
+    assert (
+        sum(int(n) for n in extra["sampler"]["counts"]["tokenizer"].values())
+        == tok.batch_size * tok.steps_per_epoch
+    )
+
+    events = EventAccumulator(str(run_dir / "tensorboard"))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    for tag in (
+        "eval/crafter_score",
+        "eval/return",
+        "return/imagined",
+        "return/real_eval",
+        "train/tokenizer/loss",
+        "train/world_model/grad_norm",
+        "train/agent/loss_policy",
+        "eval/success/collect_wood",
+        "time/agent_s",
+    ):
+        assert tag in tags, tag
+
+
+def _progress_or_none(run_dir: Path):
+    try:
+        return read_progress(run_dir)
+    except (json.JSONDecodeError, OSError):
+        return None
+
+
+def test_sigkill_mid_epoch_then_resume(tmp_path):
+    run_dir = tmp_path / "run"
+    cmd = [sys.executable, str(REPO / "train_agent.py"), "--device", "cpu", "--threads", "1", "--no-progress"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        cmd + ["--preset", "tiny", "--run-dir", str(run_dir), "--epochs", "2"],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    deadline = time.monotonic() + 150
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            progress = _progress_or_none(run_dir)
+            if progress is not None and progress.epoch == 2 and "collect" in progress.done:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, f"run ended before the kill: {proc.stdout.read().decode()[-2000:]}"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    at_kill = read_progress(run_dir)
+    assert at_kill.epochs_completed == 1 and at_kill.epoch == 2  # killed inside epoch 2
+    frames_at_kill = EpisodeStore.open(run_dir / "store").num_frames("train")
+
+    done = subprocess.run(
+        cmd + ["--resume", str(run_dir)], cwd=REPO, env=env, capture_output=True, text=True, timeout=150
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert "resuming" in done.stdout
+    progress = read_progress(run_dir)
+    assert (
+        progress.epochs_completed == 2
+        and progress.restarts == 1
+        and [e["epoch"] for e in progress.evals] == [1, 2]
+    )
+    config = make_config("tiny")
+    dyna, tok, ac = config.dyna, config.tokenizer_optim, config.actor_critic
+    frames = EpisodeStore.open(run_dir / "store").num_frames("train")
+    assert frames >= frames_at_kill  # nothing collected was lost
+    assert frames == dyna.collect_steps_first_epoch + dyna.collect_steps_per_epoch  # nor collected twice
+    extra = _state_extra(run_dir)
+    tok_steps = tok.steps_first_epoch + tok.steps_per_epoch
+    assert extra["steps"]["tokenizer"] == tok_steps and _adam_steps(run_dir, "tokenizer") == tok_steps
+    assert extra["agent"]["steps"] == 2 * ac.steps_per_epoch == _adam_steps(run_dir, "actor_critic")
+    counts = extra["sampler"]["counts"]
+    assert sum(int(n) for n in counts["tokenizer"].values()) == tok.batch_size * tok.steps_per_epoch
+    assert sum(int(n) for n in counts["actor_critic"].values()) == ac.batch_size * ac.steps_per_epoch
+    assert load_checkpoint(run_dir / "latest.safetensors").provenance["epochs"] == 2
+
+
+def test_sb3_ppo_agent_loop(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    run_dir = tmp_path / "run"
+    options = TrainAgentConfig(
+        run_dir=run_dir, preset="tiny", agent="sb3:PPO", device="cpu", epochs=1, progress=False
+    )
+    loop = DynaLoop(options)
+    loop.run()
+    dyna = make_config("tiny").dyna
+    timesteps = loop.agent.model.num_timesteps
+    assert timesteps >= dyna.sb3_steps_per_epoch
+    report = json.loads((run_dir / "eval" / "epoch_0001.json").read_text())
+    assert report["agent"] == "sb3:PPO" and report["n_episodes"] == dyna.eval_episodes
+    ckpt = load_checkpoint(run_dir / "latest.safetensors")
+    assert "sb3_policy" in ckpt.components() and "actor_critic" not in ckpt.components()
+    # resuming rebuilds the SB3 model from state dicts (no pickle) with its counters and optimizer
+    resumed = DynaLoop(TrainAgentConfig(resume=run_dir, device="cpu", progress=False))
+    assert resumed.agent.model.num_timesteps == timesteps
+    for a, b in zip(
+        loop.agent.model.policy.parameters(), resumed.agent.model.policy.parameters(), strict=True
+    ):
+        assert torch.equal(a, b)
+    assert resumed.agent.model.policy.optimizer.state_dict()["state"]  # Adam moments restored
+    resumed.writer.close()
+    with pytest.raises(ValueError, match="unknown SB3 algorithm"):
+        DynaLoop(
+            TrainAgentConfig(run_dir=tmp_path / "bad", preset="tiny", agent="sb3:NoSuchAlgo", device="cpu")
+        )
+    assert not (tmp_path / "bad").exists()  # a bad agent is refused before anything is written
