@@ -138,6 +138,11 @@ def test_tiny_loop_end_to_end(tmp_path):
     obs, _ = env.reset(seed=0)
     obs, rewards, *_ = env.step(np.zeros(2, dtype=np.int64))
     assert obs.shape == (2, 64, 64, 3) and rewards.shape == (2,)
+    from deltasim.training.agents import native_agent_from_checkpoint
+
+    agent = native_agent_from_checkpoint(ckpt)  # what `python -m deltasim play --agent` drives
+    assert all(0 <= agent(frame) < 17 for frame in obs)
+    agent.reset()
 
     extra = _state_extra(run_dir)
     tok = config.tokenizer_optim
@@ -255,3 +260,11 @@ def test_sb3_ppo_agent_loop(tmp_path):
             TrainAgentConfig(run_dir=tmp_path / "bad", preset="tiny", agent="sb3:NoSuchAlgo", device="cpu")
         )
     assert not (tmp_path / "bad").exists()  # a bad agent is refused before anything is written
+
+
+def test_play_agent_needs_an_actor_critic(tiny_ckpt):
+    from deltasim.checkpoint import CheckpointError, load_checkpoint
+    from deltasim.training.agents import native_agent_from_checkpoint
+
+    with pytest.raises(CheckpointError, match="no 'actor_critic' tensors"):
+        native_agent_from_checkpoint(load_checkpoint(tiny_ckpt))

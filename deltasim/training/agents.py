@@ -309,3 +309,26 @@ def make_agent(
     if kind != "sb3" or not algorithm:
         raise ValueError(f"unknown agent {spec!r}; use 'native' or 'sb3:<Algorithm>' (e.g. sb3:PPO)")
     return SB3Agent(algorithm, config, tokenizer, world_model, starts, device, seed, log_dir)
+
+
+class SingleEnvAgent:
+    """A checkpoint's actor-critic acting on one env's observations (for `python -m deltasim play --agent`)."""
+
+    def __init__(self, policy: ActorCriticPolicy) -> None:
+        self.policy = policy
+
+    def __call__(self, obs: np.ndarray) -> int:
+        """One uint8 (64, 64, 3) observation -> an action."""
+        return int(self.policy(obs[None])[0])
+
+    def reset(self) -> None:
+        """Forget the episode (zero the LSTM state)."""
+        self.policy.state = None
+
+
+def native_agent_from_checkpoint(ckpt, device: str | torch.device = "cpu") -> SingleEnvAgent:
+    """The native actor-critic of a `Checkpoint` (CheckpointError if it holds none) as a single-env agent."""
+    net = ActorCritic(ckpt.config.actor_critic)
+    ckpt.load_into("actor_critic", net)
+    net.to(device).eval()
+    return SingleEnvAgent(ActorCriticPolicy(net))
