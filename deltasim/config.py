@@ -107,8 +107,11 @@ class WorldModelConfig:
     """CNN computing I-tokens from frames."""
     frame_cnn_latent_dim: int = 8
     """Channels of the I-token CNN output; 8*8*latent must equal embed_dim."""
+    reward_head: Literal["two_hot", "sign"] = "two_hot"
+    """`two_hot`: categorical over symlog(reward), imagined reward = its mean (Crafter); `sign`: 3 classes
+    sign(r) + 1, imagined reward sampled (Atari)."""
     reward_bins: int = 255
-    """Two-hot buckets over symlog(reward)."""
+    """Two-hot buckets over symlog(reward) (two_hot head only)."""
     reward_range: tuple[float, float] = (-20.0, 20.0)
     """Bucket range in symlog space."""
     latents_weight: float = 1.0
@@ -383,9 +386,78 @@ def _tiny() -> DeltaIrisConfig:
 PRESETS = {"paper": _paper, "cpu": _cpu, "tiny": _tiny}
 """Preset name -> factory of a fresh `DeltaIrisConfig`."""
 
+ATARI_PROTOCOL: dict[str, Any] = {
+    "world_model.reward_head": "sign",
+    "world_model.latents_weight": 0.1,
+    "world_model.ends_weight": 0.1,
+    "world_model.transformer.max_blocks": 26,
+    "tokenizer.revival_window": 400,
+    "sampler.alpha": 1.0,
+    "actor_critic.critic": "scalar",
+    "actor_critic.horizon": 20,
+    "actor_critic.gamma": 0.995,
+    "actor_critic.entropy_weight": 0.002,
+}
+"""The Atari 100k protocol (facts sheet 1.1), for every preset: sign-of-reward classes, scalar MSE critic,
+alpha 1, horizon 20 (so 26 blocks of context), gamma 0.995, entropy 0.002."""
+
+ATARI_PAPER_SIZES: dict[str, Any] = {
+    "tokenizer.frame_cnn.channels": 32,
+    "tokenizer.frame_cnn_latent_dim": 16,
+    "tokenizer_optim.weight_decay": 0.0,
+    "tokenizer_optim.batch_size": 16,
+    "tokenizer_optim.steps_first_epoch": 200,
+    "tokenizer_optim.steps_per_epoch": 200,
+    "world_model.transformer.num_heads": 4,
+    "world_model.transformer.embed_dim": 256,
+    "world_model.frame_cnn_latent_dim": 4,
+    "world_model_optim.seq_len": 26,
+    "world_model_optim.batch_size": 64,
+    "world_model_optim.steps_first_epoch": 120,
+    "world_model_optim.steps_per_epoch": 120,
+    "actor_critic.batch_size": 64,
+    "actor_critic.steps_per_epoch": 200,
+    "dyna.epochs": 600,
+    "dyna.collect_until_epoch": 491,
+    "dyna.num_train_envs": 1,
+    "dyna.collect_steps_first_epoch": 2000,
+    "dyna.collect_steps_per_epoch": 200,
+    "dyna.tokenizer_start_epoch": 6,
+    "dyna.world_model_start_epoch": 51,
+    "dyna.agent_start_epoch": 76,
+    "dyna.eval_every": 25,
+    "dyna.num_test_envs": 8,
+    "dyna.eval_episodes": 32,
+}
+"""The paper preset's Atari sizes and 100k-step schedule (2000 random + 490 x 200 real steps)."""
+
+ENV_OVERLAYS: dict[tuple[str, str], dict[str, Any]] = {
+    ("atari", "*"): ATARI_PROTOCOL,
+    ("atari", "paper"): ATARI_PAPER_SIZES,
+}
+"""(env family, preset or "*") -> dotted field overrides applied by `make_config` for that env."""
+
+
+def set_field(config: Any, dotted: str, value: Any) -> None:
+    """config.a.b.c = value for dotted = "a.b.c" (AttributeError on an unknown field)."""
+    *path, last = dotted.split(".")
+    for name in path:
+        config = getattr(config, name)
+    if not hasattr(config, last):
+        raise AttributeError(f"{type(config).__name__} has no field {last!r} ({dotted})")
+    setattr(config, last, value)
+
 
 def make_config(preset: str = "cpu", **overrides: Any) -> DeltaIrisConfig:
-    """Build a fresh config from a preset name; top-level fields may be overridden by keyword."""
+    """Build a fresh config from a preset name; top-level fields may be overridden by keyword.
+
+    An `env_id` of a family with overlays (e.g. "atari:Breakout") also gets that env's protocol.
+    """
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
-    return dataclasses.replace(PRESETS[preset](), **overrides)
+    config = dataclasses.replace(PRESETS[preset](), **overrides)
+    family = config.env_id.partition(":")[0]
+    for key in ((family, "*"), (family, preset)):
+        for dotted, value in ENV_OVERLAYS.get(key, {}).items():
+            set_field(config, dotted, value)
+    return config

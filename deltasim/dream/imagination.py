@@ -146,7 +146,7 @@ class BatchedImagination:
         self._slide_full_rows()
         out = wm.step_action(self.cache, actions)
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
-        rewards = wm.two_hot.decode(out.logits_rewards.float())  # (N,)
+        rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
         terminated = sample_logits(out.logits_ends, 1.0, generator).bool()  # (N,)
         sample = sample_logits
         if random_tokens:

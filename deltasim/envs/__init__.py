@@ -53,7 +53,19 @@ def make_real_env(name: str, **kwargs: Any) -> gymnasium.Env:
     raise ValueError(f"unknown env name {name!r}; known names: {', '.join(known_env_names())}")
 
 
+def split_env_kwargs(name: str, split: str, length: int | None = None) -> dict[str, Any]:
+    """Env keyword arguments for the train or test split: Crafter takes an episode `length`; Atari takes
+    `mode` (train: noop 1-30, episodic life, 20k raw frames; test: 1 noop, full games, 108k) and a
+    `max_raw_frames` override."""
+    if split not in ("train", "test"):
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    if name.startswith("atari:"):
+        return {"mode": split, **({} if length is None else {"max_raw_frames": length})}
+    return {} if length is None else {"length": length}
+
+
 __all__ = [
+    "split_env_kwargs",
     "REAL_ENVS",
     "REAL_ENV_FAMILIES",
     "known_env_names",

@@ -110,7 +110,7 @@ class WorldModel(nn.Module):
         self.position_embedding = nn.Embedding(self.max_tokens, e)
         self.transformer = Transformer(config.transformer)
         self.head_tokens = make_head(e, config.vocab_size)
-        self.head_rewards = make_head(e, config.reward_bins)
+        self.head_rewards = make_head(e, config.reward_bins if config.reward_head == "two_hot" else 3)
         self.head_ends = make_head(e, 2)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
@@ -249,7 +249,7 @@ class WorldModel(nn.Module):
         valid_frames = mask.float()  # (B, T)
         logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)
         ce_latents = F.cross_entropy(rearrange(logits_tokens, "b t k v -> b v t k"), tokens, reduction="none")
-        ce_rewards = self.two_hot.cross_entropy(out.logits_rewards, rewards.float())  # (B, T)
+        ce_rewards = self.reward_cross_entropy(out.logits_rewards, rewards)  # (B, T)
         logits_ends = out.logits_ends.float()
         ce_ends = F.cross_entropy(
             rearrange(logits_ends, "b t c -> b c t"), terminated.long(), reduction="none"
@@ -273,12 +273,34 @@ class WorldModel(nn.Module):
                 "latent_accuracy": masked_mean((logits_tokens.argmax(-1) == tokens).float(), valid_latents),
                 "reward_ce": reward_ce.detach(),
                 "reward_mae": masked_mean(
-                    (self.two_hot.decode(out.logits_rewards.float()) - rewards).abs(), valid_frames
+                    (self.expected_rewards(out.logits_rewards) - rewards).abs(), valid_frames
                 ),
                 "end_ce": end_ce.detach(),
                 "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
             }
         return WorldModelLosses(latents + rewards_loss + ends, latents, rewards_loss, ends, metrics)
+
+    # ----------------------------------------------------------------- rewards
+    def reward_cross_entropy(self, logits: torch.Tensor, rewards: torch.Tensor) -> torch.Tensor:
+        """Per-position CE of the reward head: two-hot soft targets, or the class sign(r) + 1: (...)."""
+        if self.config.reward_head == "two_hot":
+            return self.two_hot.cross_entropy(logits, rewards.float())
+        classes = (torch.sign(rewards) + 1).long()
+        return F.cross_entropy(rearrange(logits.float(), "... c -> (...) c"), classes.flatten(),
+                               reduction="none").reshape(rewards.shape)
+
+    def expected_rewards(self, logits: torch.Tensor) -> torch.Tensor:
+        """The mean reward under the head: symexp of the two-hot mean, or E[class] - 1 for sign: (...)."""
+        if self.config.reward_head == "two_hot":
+            return self.two_hot.decode(logits.float())
+        return (F.softmax(logits.float(), dim=-1) * torch.tensor([-1.0, 0.0, 1.0], device=logits.device)).sum(-1)
+
+    def imagined_rewards(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Rewards of imagined steps: the two-hot mean (Crafter), or a sampled sign class minus 1 (Atari)."""
+        if self.config.reward_head == "two_hot":
+            return self.two_hot.decode(logits.float())
+        probs = F.softmax(logits.float(), dim=-1)
+        return torch.multinomial(probs, 1, generator=generator).squeeze(-1).float() - 1.0
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(

@@ -26,7 +26,8 @@ from deltasim.data.policies import EpsilonGreedy, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StoreStarts, make_start_bank
-from deltasim.envs import make_real_vector_env, spawn_env_seeds
+from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
+from deltasim.eval.atari_score import hns
 from deltasim.eval.real_eval import evaluate_policy
 from deltasim.models.build import build_components
 from deltasim.training import run_report
@@ -75,7 +76,8 @@ class DynaLoop:
             opts.seed,
             self.run_dir / "tensorboard" / "sb3",
         )
-        self.env_kwargs = {} if dyna.env_length is None else {"length": dyna.env_length}
+        self.env_kwargs = split_env_kwargs(self.config.env_id, "train", dyna.env_length)
+        self.test_env_kwargs = split_env_kwargs(self.config.env_id, "test", dyna.env_length)
         self.state = RunState(self.run_dir)
         self.progress = RunProgress()
         self.frames_at_state = 0
@@ -244,14 +246,15 @@ class DynaLoop:
             dyna.eval_episodes,
             seed=self._seed(5, epoch),
             vectorization_mode=dyna.vectorization,
-            **self.env_kwargs,
+            **self.test_env_kwargs,
         )
         frames = self.store.num_frames("train")
         run_report.log_evaluation(self.writer, evaluation, epoch)
-        run_report.write_json(
-            run_report.eval_path(self.run_dir, epoch),
-            {"epoch": epoch, "frames": frames, "agent": self.agent.name, **evaluation.to_dict()},
-        )
+        report = {"epoch": epoch, "frames": frames, "agent": self.agent.name, **evaluation.to_dict()}
+        family, _, game = self.config.env_id.partition(":")
+        if family == "atari":
+            report["human_normalized_score"] = float(hns(game, evaluation.summary.mean_return))
+        run_report.write_json(run_report.eval_path(self.run_dir, epoch), report)
         s = evaluation.summary
         self.progress.evals.append(
             {
