@@ -305,7 +305,9 @@ def _cpu() -> DeltaIrisConfig:
     quarter = ConvNetConfig(channels=16, norm_groups=16)
     return DeltaIrisConfig(
         preset="cpu",
-        tokenizer=TokenizerConfig(encoder=quarter, frame_cnn=quarter),
+        # Short CPU runs collapse onto ~1 code per slot (2 bits, above the 1-bit trigger: measured in
+        # benchmarks/world_model_fidelity); allowing revival during the first updates keeps ~7.8 bits.
+        tokenizer=TokenizerConfig(encoder=quarter, frame_cnn=quarter, revival_window=600),
         world_model=WorldModelConfig(
             transformer=TransformerConfig(num_layers=3, num_heads=4, embed_dim=256),
             frame_cnn=ConvNetConfig(channels=8, norm_groups=8),
