@@ -40,7 +40,7 @@ class BlockHistory:
         self.actions[rows, slot] = actions
         self.tokens[rows, slot] = tokens
         if self.iembs is not None:
-            self.iembs[rows, slot] = iembs
+            self.iembs[rows, slot] = iembs.to(self.iembs.dtype)
         self.count += 1
 
     def set_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
@@ -51,7 +51,7 @@ class BlockHistory:
         self.actions[rows_dev, :n] = actions[:, -n:] if n else self.actions[rows_dev, :0]
         self.tokens[rows_dev, :n] = tokens[:, -n:] if n else self.tokens[rows_dev, :0]
         if self.iembs is not None and n:
-            self.iembs[rows_dev, :n] = iembs[:, -n:]
+            self.iembs[rows_dev, :n] = iembs[:, -n:].to(self.iembs.dtype)
         self.count[rows] = n
 
     def last(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
@@ -111,9 +111,9 @@ class BatchedImagination:
         n = actions.shape[1]
         self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens)
         rows_dev = torch.as_tensor(rows, device=self.device)
-        self.frames[rows_dev] = frames[:, n]
+        self.frames[rows_dev] = frames[:, n].to(self.frames.dtype)
         if self.use_i:
-            self.iembs[rows_dev] = iembs[:, n]
+            self.iembs[rows_dev] = iembs[:, n].to(self.iembs.dtype)
 
     def _prime_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
                     tokens: torch.Tensor) -> None:
@@ -160,8 +160,8 @@ class BatchedImagination:
         self.history.append(self.iembs, actions, tokens)
         feed = [wm.token_embedding(tokens[:, -1])]  # z^K closes the block
         if self.use_i:
-            self.iembs = wm.embed_frame(next_frames)
+            self.iembs = wm.embed_frame(next_frames).float()  # state stays fp32 under autocast
             feed.append(self.iembs)  # I_{t+1} opens the next one
-        wm.forward_embeddings(torch.stack(feed, dim=1), self.cache)
-        self.frames = next_frames
+        wm.forward_embeddings(torch.stack([f.to(feed[0].dtype) for f in feed], dim=1), self.cache)
+        self.frames = next_frames.float()
         return rewards, terminated
