@@ -167,7 +167,65 @@ class Video:
         return 0
 
 
-COMMANDS: dict[str, type] = {"collect": Collect, "play": Play, "video": Video}
+@dataclass
+class Dream:
+    """Step a batch of dreams with random actions (or the checkpoint's agent) and report what happened."""
+
+    ckpt: Path | None = None
+    """Checkpoint (default: the shipped one)."""
+    num_envs: int = 16
+    """Dreams stepped together."""
+    steps: int = 100
+    """Steps per dream."""
+    agent: bool = False
+    """Act with the checkpoint's actor-critic instead of uniform random actions."""
+    horizon: int = 1000
+    """Dream episodes are truncated after this many steps."""
+    device: str = "cpu"
+    """Device of the world model."""
+    seed: int = 0
+    """Seed of the dreams and the random actions."""
+
+    def run(self) -> int:
+        """Dream and print returns, episode ends and imagined frames/s."""
+        import time
+
+        import numpy as np
+
+        from deltasim.dream.registration import make_dream_vector_env, resolve_checkpoint
+
+        ckpt = resolve_checkpoint(self.ckpt, "crafter")
+        env = make_dream_vector_env(ckpt, num_envs=self.num_envs, device=self.device, horizon=self.horizon)
+        obs, _ = env.reset(seed=self.seed)
+        rng = np.random.default_rng(self.seed)
+        policy = None
+        if self.agent:
+            from deltasim.training.agents import native_agent_from_checkpoint
+
+            policy = native_agent_from_checkpoint(ckpt, self.device).policy
+        returns, ends, running, total = [], 0, np.zeros(self.num_envs), 0.0
+        start = time.perf_counter()
+        for _ in range(self.steps):
+            actions = policy(obs) if policy is not None else rng.integers(0, env.num_actions, self.num_envs)
+            obs, rewards, terminated, truncated, _ = env.step(actions)
+            running += rewards
+            total += float(rewards.sum())
+            done = terminated | truncated
+            ends += int(done.sum())
+            returns += running[done].tolist()
+            running[done] = 0.0
+            if policy is not None and done.any():
+                policy.reset(np.flatnonzero(done))
+        seconds = time.perf_counter() - start
+        print(f"dreamed {self.num_envs} x {self.steps} steps with {'the agent' if policy else 'random actions'} "
+              f"from {ckpt.path}: {self.num_envs * self.steps / seconds:.1f} imagined frames/s")
+        print(f"episodes ended: {ends}; mean imagined return of ended episodes: "
+              f"{np.mean(returns) if returns else float('nan'):.2f}; mean reward per step: "
+              f"{total / (self.num_envs * self.steps):.3f}")
+        return 0
+
+
+COMMANDS: dict[str, type] = {"collect": Collect, "play": Play, "video": Video, "dream": Dream}
 """Subcommand name -> its dataclass (with a `run() -> int` method)."""
 
 

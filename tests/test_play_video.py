@@ -65,3 +65,14 @@ def test_play_real_env_and_agent_hook(tmp_path):
     session = PlaySession(make_real_env("crafter"), agent=lambda obs: 5, scale=1, record_dir=tmp_path, seed=0)
     session.run(fps=0, max_frames=4)
     assert session.steps == 4 and session.last_action == 5
+
+
+def test_dream_command(tiny_ckpt, capsys):
+    from deltasim.checkpoint import CheckpointError
+    from deltasim.cli import main
+
+    assert main(["dream", "--ckpt", str(tiny_ckpt), "--num-envs", "3", "--steps", "5"]) == 0
+    out = capsys.readouterr().out
+    assert "dreamed 3 x 5 steps with random actions" in out and "imagined frames/s" in out
+    with pytest.raises(CheckpointError, match="actor_critic"):
+        main(["dream", "--ckpt", str(tiny_ckpt), "--steps", "1", "--agent"])
