@@ -4,7 +4,8 @@ import os
 
 import torch
 
-# Small-batch CNN tests run 10x slower with 2 oversubscribed intra-op threads on a busy 2-core machine.
+# One intra-op thread for the whole suite: small-batch CNN and transformer tests ran 10-80x slower with two
+# OpenMP threads on a busy 2-core machine (spinning). Set DELTASIM_TEST_THREADS to change it.
 torch.set_num_threads(int(os.environ.get("DELTASIM_TEST_THREADS", "1")))
 
 

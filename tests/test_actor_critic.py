@@ -279,16 +279,7 @@ def test_rollout_loss_gradients_flow_through_time_only_into_online() -> None:
         rollout_loss(net, target, env.reset(), lambda a: (env.base[:2], a.float(), a > 0), 2, net.config)
 
 
-@pytest.fixture
-def one_thread():
-    """Tiny convs gain nothing from a second thread, and a shared 2-core machine makes them spin."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-def test_learns_the_rewarded_action(one_thread: None) -> None:
+def test_learns_the_rewarded_action() -> None:
     torch.manual_seed(0)
     config = _tiny(lr=1e-3)
     net = ActorCritic(config)

@@ -248,16 +248,7 @@ def test_next_step_env_that_ignores_reset_mask_is_refused():
 SMALL_CNN = dict(features_extractor_kwargs=dict(features_dim=64))
 
 
-@pytest.fixture
-def one_torch_thread():
-    """Tiny conv batches on a busy 2-core machine: 2 threads were ~80x slower than 1 (OpenMP contention)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-def test_ppo_cnn_policy_learns_through_the_adapter(one_torch_thread):
+def test_ppo_cnn_policy_learns_through_the_adapter():
     venv = SB3VecEnv(make_real_vector_env("crafter", 2, seed=0, length=20))
     model = PPO(
         "CnnPolicy",
@@ -279,7 +270,7 @@ def test_ppo_cnn_policy_learns_through_the_adapter(one_torch_thread):
     assert actions.shape == (2,)
 
 
-def test_dqn_cnn_policy_learns_through_the_adapter(one_torch_thread):
+def test_dqn_cnn_policy_learns_through_the_adapter():
     venv = SB3VecEnv(make_real_vector_env("crafter", 2, seed=0, length=20))
     model = DQN(
         "CnnPolicy",

@@ -167,16 +167,7 @@ def test_decode_clamp_and_burn_in() -> None:
         tokenizer.burn_in(frames, torch.randint(17, (2, 4)))
 
 
-@pytest.fixture
-def one_thread():
-    """One intra-op thread: on the shared 2-core machine two threads spin against other jobs (8x slower)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-def test_tiny_tokenizer_overfits_real_crafter_frames(one_thread) -> None:
+def test_tiny_tokenizer_overfits_real_crafter_frames() -> None:
     """fp32 on purpose: on CPUs without AVX-512-BF16/AMX, bf16 autocast convs are ~10x slower."""
     torch.manual_seed(0)
     frames, actions = crafter_segment(steps=8)  # 9 frames, 8 transitions

@@ -11,15 +11,6 @@ from deltasim.models.transformer import Transformer, causal_mask
 CONFIG = TransformerConfig(num_layers=2, num_heads=4, embed_dim=32, max_blocks=8)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def single_thread():
-    """Tiny models run fastest on one thread; two OpenMP threads on a busy 2-core box spin badly."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def make_model() -> Transformer:
     torch.manual_seed(0)
     return Transformer(CONFIG).eval()

@@ -13,15 +13,6 @@ from deltasim.models.world_model import WorldModel
 K = 4
 
 
-@pytest.fixture(autouse=True, scope="module")
-def single_thread():
-    """Tiny models run fastest on one thread; two OpenMP threads on a busy 2-core box spin badly."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def tiny_config(**overrides: object) -> WorldModelConfig:
     return dataclasses.replace(make_config("tiny").world_model, **overrides)
 
