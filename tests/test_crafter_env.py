@@ -97,11 +97,21 @@ def test_same_seed_same_world_different_seed_different_world():
     np.testing.assert_array_equal(CrafterEnv(seed=7).reset()[0], a[0])
 
 
+def _world_map(env: CrafterEnv) -> np.ndarray:
+    # The whole 64x64 terrain: the first frame alone (9x9 tiles of mostly grass around the spawn) can repeat.
+    return env.crafter_env._world._mat_map.copy()
+
+
 def test_unseeded_and_successive_resets_give_fresh_worlds():
     env = CrafterEnv(seed=3)
-    first, second = env.reset()[0], env.reset()[0]
-    assert not np.array_equal(first, second)
-    assert not np.array_equal(CrafterEnv().reset()[0], CrafterEnv().reset()[0])
+    env.reset()
+    first = _world_map(env)
+    env.reset()
+    assert not np.array_equal(first, _world_map(env))
+    a, b = CrafterEnv(), CrafterEnv()
+    a.reset()
+    b.reset()
+    assert not np.array_equal(_world_map(a), _world_map(b))
 
 
 def test_render():
