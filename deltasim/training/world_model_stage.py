@@ -8,6 +8,7 @@ written every `eval_every` updates into the run directory.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoin
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
-from deltasim.dream.starts import make_start_bank
+from deltasim.dream.starts import StartContexts, make_start_bank
 from deltasim.envs import make_real_env
 from deltasim.models.build import WorldModelComponents, build_components
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
@@ -214,6 +215,12 @@ class WorldModelStage:
         save_reconstruction_grid(self.components.tokenizer, batches[0], self.run_dir / "reconstructions.png")
         return metrics
 
+    @functools.cached_property
+    def start_bank(self) -> StartContexts:
+        """The real starting contexts saved in every checkpoint (the store does not change during a stage)."""
+        burn_in = self.config.actor_critic.burn_in
+        return make_start_bank(self.store, num=32, burn_in=burn_in, seed=self.stage.seed)
+
     def _checkpoint(self, path: Path) -> None:
         provenance = {
             "data": str(self.stage.data),
@@ -226,12 +233,11 @@ class WorldModelStage:
             "wall_s": round(self.wall_s, 1),
             "eval": self.history[-1] if self.history else {},
         }
-        bank = make_start_bank(self.store, num=32, burn_in=5, seed=self.stage.seed)
         save_checkpoint(
             path,
             self.config,
             self.components.modules(),
-            extra_tensors=bank.to_tensors(),
+            extra_tensors=self.start_bank.to_tensors(),
             provenance=provenance,
         )
 
