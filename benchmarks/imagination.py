@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/imagination.py [--device cpu|cuda] [--budget-s 840] [--threads 2]
         [--batches 1 16 64 256] [--presets cpu paper] [--dtypes fp32 bf16] [--profile-batch 64]
-        [--channels-last] [--cnn-chunk 64]      # levers: channels_last CNNs, CNNs run in 64-row chunks
+        [--no-channels-last] [--cnn-chunk 0]    # turn off the dream's CPU defaults (channels_last, 32-row CNN chunks)
 
 Speed does not depend on training, so every model is built with random init from its preset config
 (`build_components(make_config(preset))`) and dreams from a `StartBank` of random uint8 contexts. Two
@@ -139,6 +139,7 @@ def build_env(spec: dict, device: torch.device):
     from deltasim.dream.dream_env import DreamVectorEnv
     from deltasim.dream.starts import StartBank, StartContexts
     from deltasim.models.build import build_components
+    from deltasim.models.cnn_inference import convert_channels_last
 
     cfg = make_config(spec["preset"])
     if spec["model"] == "iris64":
@@ -148,17 +149,8 @@ def build_env(spec: dict, device: torch.device):
         cfg.world_model.transformer.max_blocks = spec["iris_max_blocks"]
     torch.manual_seed(0)
     comps = build_components(cfg).to(device)
-    if spec.get(
-        "cnn_chunk"
-    ):  # run the frame CNNs in row chunks (cache-sized activations), a lever to measure
-        cnns = [comps.tokenizer.decoder, getattr(comps.tokenizer, "frame_cnn", None)]
-        for cnn in [*cnns, getattr(comps.world_model, "frame_cnn", None)]:
-            if cnn is not None:
-                forward, size = cnn.forward, spec["cnn_chunk"]
-                cnn.forward = lambda x, f=forward, n=size: torch.cat([f(part) for part in x.split(n)])
-    if spec.get("channels_last"):
-        comps.tokenizer.to(memory_format=torch.channels_last)
-        comps.world_model.to(memory_format=torch.channels_last)
+    if spec["channels_last"]:  # like gym.make: an env that owns its models converts them once
+        convert_channels_last(comps.tokenizer, comps.world_model)
     with torch.no_grad():
         comps.world_model.head_ends[-1].bias.copy_(torch.tensor([20.0, -20.0]))  # never terminate
     g = torch.Generator().manual_seed(0)
@@ -176,6 +168,8 @@ def build_env(spec: dict, device: torch.device):
         device=device,
         horizon=10**9,
         tensor_mode=True,
+        channels_last=spec["channels_last"],
+        cnn_chunk=spec["cnn_chunk"],
     )
     if spec["dtype"] == "bf16":
         keep_history_dtype(env.dream.history)
@@ -289,7 +283,7 @@ def dream_worker(spec: dict) -> dict:
     return {
         **{k: spec[k] for k in ("preset", "model", "batch", "dtype", "device", "threads", "burn_in")},
         "channels_last": bool(spec.get("channels_last")),
-        "cnn_chunk": spec.get("cnn_chunk", 0),
+        "cnn_chunk": dream.cnn_chunk,
         "max_blocks": cfg.world_model.transformer.max_blocks,
         "tokens_per_block": tpb,
         "window_keep": dream.window_keep,
@@ -439,16 +433,10 @@ def profile_worker(spec: dict) -> dict:
         setattr(obj, name, timed)
 
     wrap(env, "step", "env overhead (python, masks, outputs)")
-    wrap(env, "_check_actions", "action checks (2 host syncs)")
+    wrap(env, "_check_actions", "action checks (1 host sync)")
     wrap(dream, "_slide_full_rows", "re-prime (sliding window)")
     wrap(wm, "step_action", "transformer: action + heads")
     wrap(wm, "step_token", "transformer: Delta-tokens + head")
-    transformer = (
-        "transformer: action + heads",
-        "transformer: Delta-tokens + head",
-        "re-prime (sliding window)",
-    )
-    wrap(wm, "forward_embeddings", "transformer: feed z^K, I", inside=transformer)
     if wm.config.use_i_tokens:
         wrap(wm, "embed_frame", "I-token CNN")
     if hasattr(tok, "frame_cnn"):
@@ -736,8 +724,10 @@ def main() -> None:
         "--max-steps", type=int, default=0, help="cap on timed steps per configuration (0: none)"
     )
     parser.add_argument("--iris-max-blocks", type=int, default=8)
-    parser.add_argument("--channels-last", action="store_true", help="convert the CNNs to channels_last")
-    parser.add_argument("--cnn-chunk", type=int, default=0, help="run the CNNs in chunks of this many rows")
+    parser.add_argument("--channels-last", action=argparse.BooleanOptionalAction, default=True,
+                        help="channels_last conv weights (the dream's CPU default; --no-channels-last: off)")
+    parser.add_argument("--cnn-chunk", type=int, default=None,
+                        help="rows per CNN call (default: the dream's, 32 on CPU; 0: one call)")
     parser.add_argument("--profile-batch", type=int, default=64, help="profile the cpu preset here (0: skip)")
     parser.add_argument("--profile-steps", type=int, default=15)
     parser.add_argument("--crafter-steps", type=int, default=1000)
@@ -791,6 +781,8 @@ def main() -> None:
                 "batch": args.profile_batch,
                 "steps": args.profile_steps,
                 "burn_in": 5,
+                "channels_last": args.channels_last,
+                "cnn_chunk": args.cnn_chunk,
                 **base,
             },
             600,

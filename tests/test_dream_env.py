@@ -121,12 +121,10 @@ def _recomputed_action_hidden(imag: BatchedImagination, row: int) -> torch.Tenso
     """Uncached: a full causal pass over the row's cached blocks; hidden at its last action position."""
     wm, tpb = imag.world_model, imag.tpb
     length = int(imag.cache.host_lengths[row])
-    m = (length - 1) // tpb if imag.use_i else length // tpb
+    assert length % tpb == tpb - 1  # between steps a row's cache stops just before its last z^K
+    m = (length + 1) // tpb
     iembs, actions, tokens = imag.history.last(np.array([row]), m)
-    seq = wm._blocks(iembs, actions, tokens)
-    if imag.use_i:
-        seq = torch.cat([seq, imag.iembs[row : row + 1, None]], dim=1)
-    hidden = wm.forward_embeddings(seq)  # no cache
+    hidden = wm.forward_embeddings(wm._blocks(iembs, actions, tokens))  # no cache
     return hidden[0, (m - 1) * tpb + imag.world_model.action_offset]
 
 

@@ -5,6 +5,10 @@ reward head, `terminated` sampled from the termination head, `truncated` at `hor
 are reset from real starting contexts, SAME_STEP or NEXT_STEP as declared in `metadata["autoreset_mode"]`.
 Observations are uint8 (N, 64, 64, 3): numpy by default, or torch tensors on the model's device in tensor
 mode (rewards and flags too), which is how the native actor-critic drives it without host copies.
+
+On CPU the frame CNNs run with channels_last weights (switched on for each reset/step and restored after,
+unless they already are: a dream that owns its models converts them once) in chunks of 32 rows; both are
+measured in `benchmarks/imagination.py` and can be turned off (`channels_last=False`, `cnn_chunk=0`).
 """
 
 from __future__ import annotations
@@ -21,6 +25,10 @@ from gymnasium.vector.utils import batch_space
 
 from deltasim.dream.imagination import BatchedImagination
 from deltasim.dream.starts import StartContexts, StartSource
+from deltasim.models.cnn_inference import channels_last_convs
+
+CPU_CNN_CHUNK = 32
+"""Default rows per CNN call on CPU (activations of 32 frames stay in cache; fastest measured here)."""
 
 
 class DreamVectorEnv(gymnasium.vector.VectorEnv):
@@ -41,7 +49,11 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         render_mode: str | None = "rgb_array",
         env_id: str = "crafter",
         random_tokens: bool = False,
+        cnn_chunk: int | None = None,
+        channels_last: bool | None = None,
     ) -> None:
+        """See the module docstring; `cnn_chunk` / `channels_last` None pick the device's default
+        (CPU: 32 rows and channels_last; otherwise one call and the weights' own layout)."""
         if num_envs < 1 or horizon < 1 or temperature < 0:
             raise ValueError(f"need num_envs >= 1, horizon >= 1, temperature >= 0; got {num_envs}, {horizon}, "
                              f"{temperature}")
@@ -60,7 +72,11 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         self.single_action_space = spaces.Discrete(self.num_actions)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self.dream = BatchedImagination(tokenizer, world_model, num_envs, self.device, temperature, window_keep)
+        on_cpu = self.device.type == "cpu"
+        self.channels_last = on_cpu if channels_last is None else channels_last
+        cnn_chunk = (CPU_CNN_CHUNK if on_cpu else 0) if cnn_chunk is None else cnn_chunk
+        self.dream = BatchedImagination(tokenizer, world_model, num_envs, self.device, temperature, window_keep,
+                                        cnn_chunk)
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(num_envs, dtype=bool)
         self._started = False
@@ -78,9 +94,17 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         contexts = contexts if contexts is not None else self.starts.sample(len(rows), self._np_random)
         if len(contexts) != len(rows):
             raise ValueError(f"reset: got {len(contexts)} start contexts for {len(rows)} envs")
-        self.dream.start_rows(rows, contexts)
+        with self.cnn_layout():
+            self.dream.start_rows(rows, contexts)
         self.steps[rows] = 0
         self._needs_reset[rows] = False
+
+    def cnn_layout(self):
+        """Context: the models' conv weights channels_last while inside (when enabled), restored after.
+
+        `reset`/`step` enter it themselves; a caller that steps many times with frozen models (an agent's
+        training phase) can hold it around the whole phase so the weights are converted only once."""
+        return channels_last_convs(self.dream.tokenizer, self.dream.world_model, enabled=self.channels_last)
 
     def reset(self, *, seed: int | list | None = None, options: dict[str, Any] | None = None):
         """Reset all envs (or only `options["reset_mask"]`'s rows); `options["starts"]` gives the contexts."""
@@ -117,7 +141,7 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
             raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {tensor.dtype}")
         if tuple(tensor.shape) != (self.num_envs,):
             raise ValueError(f"actions must have shape ({self.num_envs},), got {tuple(tensor.shape)}")
-        low, high = int(tensor.min()), int(tensor.max())
+        low, high = torch.stack(torch.aminmax(tensor)).tolist()  # one host read for both bounds
         if low < 0 or high >= self.num_actions:
             raise ValueError(f"actions must lie in [0, {self.num_actions}), got values in [{low}, {high}]")
         return tensor.to(self.device, torch.long)
@@ -127,7 +151,8 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         if not self._started:
             raise RuntimeError("DreamVectorEnv: call reset() before step()")
         actions = self._check_actions(actions)
-        rewards, terminated = self.dream.step(actions, self.generator, random_tokens=self.random_tokens)
+        with self.cnn_layout():
+            rewards, terminated = self.dream.step(actions, self.generator, random_tokens=self.random_tokens)
         self.steps += 1
         truncated_host = self.steps >= self.horizon
         truncated = torch.as_tensor(truncated_host, device=self.device)

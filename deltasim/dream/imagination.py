@@ -2,14 +2,16 @@
 
 Each row is its own episode with its own KV-cache length (`RowKVCache`), so one row can start over or
 slide its context window without touching the others and without a Python loop over rows. Per imagined
-step, for all rows at once:
+step, for all rows at once (K transformer calls, as in the reference):
 
-    [a_t] -> reward, termination, z^1 logits;  z^1..z^{K-1} -> z^2..z^K logits   (K transformer calls)
-    decoder(x_t, a_t, z) -> x_{t+1};  I-CNN(x_{t+1}) -> I_{t+1};  feed [z^K, I_{t+1}]   (one more call)
+    [z^K_t, I_t, a_t] -> reward, termination, z^1 logits;  z^1..z^{K-1} -> z^2..z^K logits
+    decoder(x_t, a_t, z) -> x_{t+1};  I-CNN(x_{t+1}) -> I_{t+1}     (z^K_{t+1}, I_{t+1} wait for a_{t+1})
 
-so between steps every row's cache ends just after its current I-token. When a row's cache cannot take
-another block, it is re-primed from its most recent `window_keep` blocks (a sliding window: the memory of
-the last blocks is kept, never wiped).
+so between steps every row's cache ends just before the last Δ-token of its latest block, and
+`pending_tokens` / `iembs` hold what the next action call feeds first (`WorldModel.prime(open_block=True)`
+leaves a fresh row in the same state). When a row's cache cannot take another block, it is re-primed from
+its most recent `window_keep` blocks (a sliding window: the memory of the last blocks is kept, never
+wiped). The CNNs (decoder, I-token CNN, burn-in encoder) run in row chunks of `cnn_chunk` rows.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from deltasim.dream.starts import StartContexts
+from deltasim.models.cnn_inference import in_row_chunks
 from deltasim.models.world_model import WorldModel
 
 
@@ -77,9 +80,12 @@ class BatchedImagination:
     """The dream's state and its batched step; knows models, not gymnasium."""
 
     def __init__(self, tokenizer, world_model: WorldModel, num_rows: int, device: torch.device,
-                 temperature: float = 1.0, window_keep: int | None = None) -> None:
+                 temperature: float = 1.0, window_keep: int | None = None, cnn_chunk: int | None = None) -> None:
         self.tokenizer, self.world_model = tokenizer.eval(), world_model.eval()
         self.num_rows, self.device, self.temperature = num_rows, device, temperature
+        if cnn_chunk is not None and cnn_chunk < 0:
+            raise ValueError(f"cnn_chunk must be >= 0 (0: no chunks), got {cnn_chunk}")
+        self.cnn_chunk = cnn_chunk
         cfg = world_model.config
         self.tpb, self.use_i = world_model.tokens_per_block, cfg.use_i_tokens
         max_blocks = cfg.transformer.max_blocks
@@ -90,36 +96,43 @@ class BatchedImagination:
         embed_dim = cfg.transformer.embed_dim if self.use_i else None
         self.history = BlockHistory(num_rows, max_blocks, cfg.tokens_per_frame, embed_dim, device)
         self.frames = torch.zeros(num_rows, 3, 64, 64, device=device)  # current x_t per row
-        self.iembs = None if embed_dim is None else torch.zeros(num_rows, embed_dim, device=device)
+        self.iembs = None if embed_dim is None else torch.zeros(num_rows, embed_dim, device=device)  # I_t
+        self.pending_tokens = torch.zeros(num_rows, dtype=torch.long, device=device)  # z^K of the last block
         self.reprimes = 0  # rows re-primed by the sliding window (for tests and logs)
         self.last_action_hidden: torch.Tensor | None = None
 
+    def _context_chunk(self, frames_per_row: int) -> int | None:
+        """Rows of a context batch per CNN chunk, so that a chunk holds about `cnn_chunk` frames."""
+        return self.cnn_chunk and max(1, self.cnn_chunk // frames_per_row)
+
     @torch.no_grad()
     def start_rows(self, rows: np.ndarray, contexts: StartContexts) -> None:
-        """Prime `rows` (R,) with contexts of n real burn-in transitions; frame n becomes current."""
+        """Prime `rows` (R,) with contexts of n >= 1 real burn-in transitions; frame n becomes current."""
         rows = np.asarray(rows, dtype=np.int64)
         if len(rows) == 0:
             return
-        wm = self.world_model
+        wm, n = self.world_model, contexts.burn_in
         frames = contexts.float_frames(self.device)  # (R, n+1, 3, 64, 64)
-        actions = contexts.actions.to(self.device)
+        actions = contexts.actions.to(self.device)  # (R, n)
         mask = contexts.mask.to(self.device)
-        tokens = self.tokenizer.burn_in(frames, actions)  # (R, n, K)
+        tokens = in_row_chunks(self.tokenizer.burn_in, self._context_chunk(n), frames, actions)  # (R, n, K)
         frames, actions, tokens = wm._canonical_padding(frames, actions, tokens, mask)
-        iembs = wm.embed_frame(frames) if self.use_i else None  # (R, n+1, E)
+        iembs = None
+        if self.use_i:
+            iembs = in_row_chunks(wm.embed_frame, self._context_chunk(n + 1), frames)  # (R, n+1, E)
         self._prime_rows(rows, iembs, actions, tokens)
-        n = actions.shape[1]
         self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens)
         rows_dev = torch.as_tensor(rows, device=self.device)
         self.frames[rows_dev] = frames[:, n].to(self.frames.dtype)
+        self.pending_tokens[rows_dev] = tokens[:, -1, -1]
         if self.use_i:
             self.iembs[rows_dev] = iembs[:, n].to(self.iembs.dtype)
 
     def _prime_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
                     tokens: torch.Tensor) -> None:
-        """Prime a small cache for `rows` with n blocks (+ the trailing I-token), then load it in."""
+        """Prime a small cache for `rows` with n blocks, the last one left open, then load it in."""
         scratch = self.world_model.new_cache(len(rows), self.device)
-        self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs)
+        self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs, open_block=True)
         self.cache.load_rows(rows, scratch)
 
     def _slide_full_rows(self) -> None:
@@ -144,7 +157,8 @@ class BatchedImagination:
         """
         wm = self.world_model
         self._slide_full_rows()
-        out = wm.step_action(self.cache, actions)
+        out = wm.step_action(self.cache, actions, last_tokens=self.pending_tokens,
+                             frame_embeddings=self.iembs if self.use_i else None)  # feeds [z^K, I, a]
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
         rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
         terminated = sample_logits(out.logits_ends, 1.0, generator).bool()  # (N,)
@@ -156,12 +170,11 @@ class BatchedImagination:
         for _ in range(wm.num_tokens - 1):
             tokens.append(sample(wm.step_token(self.cache, tokens[-1]), self.temperature, generator))
         tokens = torch.stack(tokens, dim=1)  # (N, K)
-        next_frames = self.tokenizer.decode_ids(self.frames, actions, tokens, clamp=True)  # (N, 3, 64, 64)
+        next_frames = in_row_chunks(lambda x, a, z: self.tokenizer.decode_ids(x, a, z, clamp=True),
+                                    self.cnn_chunk, self.frames, actions, tokens)  # (N, 3, 64, 64)
         self.history.append(self.iembs, actions, tokens)
-        feed = [wm.token_embedding(tokens[:, -1])]  # z^K closes the block
+        self.pending_tokens = tokens[:, -1]  # z^K closes the block with the next action call
         if self.use_i:
-            self.iembs = wm.embed_frame(next_frames).float()  # state stays fp32 under autocast
-            feed.append(self.iembs)  # I_{t+1} opens the next one
-        wm.forward_embeddings(torch.stack([f.to(feed[0].dtype) for f in feed], dim=1), self.cache)
+            self.iembs = in_row_chunks(wm.embed_frame, self.cnn_chunk, next_frames).float()  # I_{t+1}; state stays fp32 under autocast
         self.frames = next_frames.float()
         return rewards, terminated

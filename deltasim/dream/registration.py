@@ -21,6 +21,7 @@ from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.single_env import DreamEnv
 from deltasim.dream.starts import StartBank, StartContexts, StoreStarts
 from deltasim.models.build import WorldModelComponents, build_components
+from deltasim.models.cnn_inference import convert_channels_last
 
 DREAM_ENV_IDS: dict[str, str] = {"DeltaIris-Crafter-v0": "crafter", "DeltaIris-Atari-v0": "atari:*"}
 """Registered dream env id -> the real env its checkpoints must be trained on (`family:*`: any game of the
@@ -79,12 +80,15 @@ def make_dream_vector_env(
 ) -> DreamVectorEnv:
     """A `DreamVectorEnv` from a checkpoint. Starts: the checkpoint's bank, or segments of `store`.
 
-    Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode)
-    go to `DreamVectorEnv`.
+    Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode,
+    cnn_chunk, channels_last) go to `DreamVectorEnv`.
     """
     ckpt = resolve_checkpoint(ckpt, env_id)
     device = torch.device(device)
     components = load_components(ckpt, device)
+    wanted = kwargs.get("channels_last")
+    if device.type == "cpu" if wanted is None else wanted:  # the env owns these models: convert once
+        convert_channels_last(components.tokenizer, components.world_model)
     if store is not None:
         store = store if isinstance(store, EpisodeStore) else EpisodeStore.open(store)
         if store.env_id != ckpt.env_id:

@@ -22,7 +22,8 @@ Incremental decoding (imagination), all under no_grad with a cache from `new_cac
   2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
   3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
   4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
-     [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls.
+     [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls
+     (`prime(..., open_block=True)` leaves a primed cache in that same state).
   Each step adds `tokens_per_block` tokens; when `cache.tokens_left` is too small, re-prime with the
   most recent blocks (`prime` with their frames, or their cached I-token embeddings via
   `frame_embeddings`) — keeping a suffix of the cache in place is invalid with absolute positions.
@@ -324,16 +325,22 @@ class WorldModel(nn.Module):
         tokens: torch.Tensor,
         mask: torch.Tensor | None = None,
         frame_embeddings: torch.Tensor | None = None,
+        open_block: bool = False,
     ) -> torch.Tensor:
         """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
 
         frames (B, n+1, 3, 64, 64) or precomputed I-tokens `frame_embeddings` (B, n+1, E) (neither
         without I-tokens), actions (B, n), tokens (B, n, K). An optional mask (B, n+1) of real frames
-        makes padding canonical exactly as in training. Returns the hidden states (B, L, E).
+        makes padding canonical exactly as in training. `open_block=True` (n >= 1) stops before z^K_n and
+        I_n: the cache ends where a step's K-1 `step_token` calls leave it, and the next `step_action`
+        feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step.
+        Returns the hidden states (B, L, E).
         """
         cache.reset()
         n = actions.shape[1] if actions.ndim == 2 else -1
         self._check_blocks(actions, tokens, n)
+        if open_block and n < 1:
+            raise ValueError("WorldModel.prime: open_block needs at least one block (n >= 1)")
         if mask is not None:
             if tuple(mask.shape) != (actions.shape[0], n + 1) or mask.dtype != torch.bool:
                 raise ValueError(f"WorldModel.prime: mask must be bool (B, {n + 1}), got {tuple(mask.shape)}")
@@ -342,7 +349,9 @@ class WorldModel(nn.Module):
             frames, actions, tokens = self._canonical_padding(frames, actions, tokens, mask)
         frame_emb = self._frame_embeddings(frames, frame_embeddings, n + 1)
         embeddings = self._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens)
-        if frame_emb is not None:
+        if open_block:
+            embeddings = embeddings[:, :-1]  # hold back z^K_n (and I_n, never appended)
+        elif frame_emb is not None:
             embeddings = torch.cat([embeddings, frame_emb[:, n:]], dim=1)  # trailing I_n
         if embeddings.shape[1] == 0:
             return embeddings

@@ -76,6 +76,10 @@ class ActorCriticTrainer:
 
     def train_step(self, contexts: StartContexts | None = None) -> StepResult:
         """One update: imagine from `contexts` (sampled when None), Polyak the target, step Adam."""
+        with self.env.cnn_layout():  # tokenizer and world model are frozen here: one layout switch
+            return self._train_step(contexts)
+
+    def _train_step(self, contexts: StartContexts | None) -> StepResult:
         config, b = self.config, self.config.batch_size
         contexts = self.sample_contexts() if contexts is None else contexts
         if len(contexts) != b or contexts.burn_in != config.burn_in:

@@ -245,7 +245,8 @@ class SB3Agent:
         self.model._last_obs = None  # SB3 resets the env on the next learn(): starts from the current model
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # e.g. PPO's batch-size divisibility notice
-            self.model.learn(self.steps_per_epoch, reset_num_timesteps=False)
+            with self.dream.cnn_layout():  # the models are frozen here: convert the CNN layout once
+                self.model.learn(self.steps_per_epoch, reset_num_timesteps=False)
         episodes = list(self.model.ep_info_buffer or [])
         metrics = {"timesteps": float(self.model.num_timesteps)}
         if episodes:

@@ -1,0 +1,95 @@
+"""Inference-time CNN layout and chunking: same numbers, restored weights, and the dream uses them."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import deltasim  # noqa: F401  (registers the dream envs)
+from deltasim.config import ConvNetConfig
+from deltasim.models.cnn_inference import channels_last_convs, convert_channels_last, in_row_chunks
+from deltasim.models.conv import FrameEncoder
+
+
+def _encoder() -> FrameEncoder:
+    torch.manual_seed(0)
+    return FrameEncoder(3, 4, ConvNetConfig(channels=8, norm_groups=4)).eval()
+
+
+def _layouts(module) -> list[bool]:
+    return [m.weight.is_contiguous() for m in module.modules() if isinstance(m, torch.nn.Conv2d)]
+
+
+def test_channels_last_convs_same_output_and_restores_weights():
+    net, x = _encoder(), torch.rand(6, 3, 64, 64)
+    params_before = [id(p) for p in net.parameters()]
+    with torch.no_grad():
+        expected = net(x)
+        with channels_last_convs(net):
+            conv = next(m for m in net.modules() if isinstance(m, torch.nn.Conv2d) and m.kernel_size == (3, 3))
+            assert conv.weight.is_contiguous(memory_format=torch.channels_last)
+            assert not conv.weight.is_contiguous()
+            inside = net(x)
+    assert torch.allclose(inside, expected, atol=1e-5)
+    assert all(_layouts(net)), "weights must be contiguous again after the block"
+    assert [id(p) for p in net.parameters()] == params_before  # optimizers keep their references
+
+
+def test_channels_last_convs_leaves_converted_weights_and_disabled_is_noop():
+    net = _encoder()
+    with channels_last_convs(net, enabled=False):
+        assert all(_layouts(net))
+    convert_channels_last(net)
+    with channels_last_convs(net):
+        pass
+    conv = next(m for m in net.modules() if isinstance(m, torch.nn.Conv2d) and m.kernel_size == (3, 3))
+    assert conv.weight.is_contiguous(memory_format=torch.channels_last)  # left as the owner set it
+
+
+def test_in_row_chunks_equals_one_call():
+    net, x = _encoder(), torch.rand(10, 3, 64, 64)
+    with torch.no_grad():
+        whole = net(x)
+        for chunk in (None, 0, 3, 4, 10, 64):
+            assert torch.allclose(in_row_chunks(net, chunk, x), whole, atol=1e-5), chunk
+        pair = in_row_chunks(lambda a, b: a + b, 3, torch.arange(7), torch.arange(7))
+    assert pair.tolist() == [2 * i for i in range(7)]
+    with pytest.raises(ValueError, match="disagree"):
+        in_row_chunks(lambda a, b: a, 2, torch.zeros(4), torch.zeros(5))
+    with pytest.raises(ValueError, match=">= 0"):
+        in_row_chunks(net, -1, x)
+
+
+def test_dream_layout_and_chunks_do_not_change_the_dream(tiny_ckpt):
+    """The CPU fast path (channels_last, 2-row chunks) gives the plain path's step, to float rounding.
+
+    Only the first step is compared: a decoder amplifies a one-level pixel difference in its previous
+    frame (the tiny one by ~15 levels), so later frames of two float-different runs need not agree."""
+    runs = []
+    for kwargs in ({"channels_last": False, "cnn_chunk": 0}, {"channels_last": True, "cnn_chunk": 2}):
+        env = gym.make_vec("DeltaIris-Crafter-v0", num_envs=5, ckpt=tiny_ckpt, temperature=0.0, **kwargs)
+        first, _ = env.reset(seed=3)
+        iembs = env.dream.iembs.clone()
+        obs, rewards, *_ = env.step(np.arange(5))
+        runs.append((first, iembs, obs.astype(np.int16), rewards, env.dream.history.tokens.clone()))
+    (first_a, iembs_a, obs_a, rew_a, tok_a), (first_b, iembs_b, obs_b, rew_b, tok_b) = runs
+    assert np.array_equal(first_a, first_b)
+    assert torch.allclose(iembs_a, iembs_b, atol=1e-4)  # I-tokens of the burn-in frames
+    assert np.allclose(rew_a, rew_b, atol=1e-4) and torch.equal(tok_a, tok_b)
+    assert np.abs(obs_a - obs_b).max() <= 1  # at most one 1/255 rounding step apart
+
+
+def test_dream_restores_weights_of_models_it_does_not_own(tiny_ckpt):
+    from deltasim.checkpoint import load_checkpoint
+    from deltasim.dream.dream_env import DreamVectorEnv
+    from deltasim.dream.registration import load_components
+    from deltasim.dream.starts import StartBank, StartContexts
+
+    ckpt = load_checkpoint(tiny_ckpt)
+    comps = load_components(ckpt, "cpu")
+    env = DreamVectorEnv(comps.tokenizer, comps.world_model, StartBank(StartContexts.from_tensors(ckpt.tensors)),
+                         num_envs=3)
+    assert env.channels_last and env.dream.cnn_chunk == 32  # the CPU defaults
+    env.reset(seed=0)
+    env.step(np.zeros(3, dtype=np.int64))
+    assert all(_layouts(comps.tokenizer)) and all(_layouts(comps.world_model))
