@@ -1,0 +1,127 @@
+"""Configs of the learning: per-component optimisation, segment sampling, the actor-critic and the Dyna loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from deltasim.config.models import CRAFTER_NUM_ACTIONS, ConvNetConfig
+
+
+@dataclass
+class OptimConfig:
+    """Optimisation of one component."""
+
+    steps_first_epoch: int = 5000
+    """Updates in the first epoch (or in a standalone `train_world_model.py` run)."""
+    steps_per_epoch: int = 500
+    """Updates in each later epoch of the Dyna loop."""
+    batch_size: int = 32
+    """Segments per batch."""
+    seq_len: int = 21
+    """Frames per segment."""
+    lr: float = 1e-4
+    """AdamW learning rate."""
+    weight_decay: float = 0.01
+    """Weight decay, applied to Linear weights only."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip."""
+
+
+@dataclass
+class SamplerConfig:
+    """Count-based segment sampling (facts sheet 5.3)."""
+
+    alpha: float = 5.0
+    """Priority exponent: P(episode) proportional to (1 / (1 + visits)) ** alpha."""
+
+
+@dataclass
+class ActorCriticConfig:
+    """The actor-critic network and its learning in imagination (Crafter values of the reference)."""
+
+    num_actions: int = CRAFTER_NUM_ACTIONS
+    """Size of the discrete action space A."""
+    encoder: ConvNetConfig = field(default_factory=lambda: ConvNetConfig(channels=32))
+    """Frame CNN: half the tokenizer width (32, 32, 64, 64, 128 channels) in the paper."""
+    encoder_latent_dim: int = 16
+    """Channels of the CNN's 8x8 output map; the LSTM reads 8*8*latent = 1024 features."""
+    lstm_dim: int = 512
+    """Hidden (and cell) size of the LSTMCell."""
+    critic: Literal["two_hot", "scalar"] = "two_hot"
+    """`two_hot`: 255-bin categorical over symlog values, CE loss (Crafter); `scalar`: one output, MSE (Atari)."""
+    value_bins: int = 255
+    """Two-hot buckets of the critic."""
+    value_range: tuple[float, float] = (-20.0, 20.0)
+    """Bucket range of the critic, in symlog space."""
+    gamma: float = 0.997
+    """Discount factor (Atari: 0.995)."""
+    lam: float = 0.95
+    """lambda of the lambda-returns."""
+    entropy_weight: float = 0.001
+    """Weight of the entropy bonus (Atari: 0.002)."""
+    tau: float = 0.995
+    """Polyak factor of the target network: target <- tau * target + (1 - tau) * online."""
+    horizon: int = 15
+    """Imagined steps per rollout (Atari: 20)."""
+    burn_in: int = 5
+    """Real frames fed to the LSTMs before imagining (segments of burn_in + 1 frames)."""
+    batch_size: int = 86
+    """Imagined rollouts per update (Atari: 64)."""
+    lr: float = 1e-4
+    """Adam learning rate (no weight decay)."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip."""
+    steps_per_epoch: int = 500
+    """Actor-critic updates per epoch of the Dyna loop (Atari: 200)."""
+
+
+@dataclass
+class DynaConfig:
+    """The epoch loop of `train_agent.py`: collect real steps, train the three components, evaluate (facts 5.1)."""
+
+    epochs: int = 1000
+    """Epochs of the whole run (epoch 1 collects at random)."""
+    collect_until_epoch: int | None = 991
+    """Last epoch that collects real experience (None: every epoch collects)."""
+    num_train_envs: int = 16
+    """Real envs stepped together during collection."""
+    collect_steps_first_epoch: int = 100_000
+    """Real steps (all envs together) collected by the random policy in epoch 1."""
+    collect_steps_per_epoch: int = 10_000
+    """Real steps collected by the current policy in each later epoch."""
+    epsilon: float = 0.01
+    """Per-env probability of a uniform random action during collection (after epoch 1)."""
+    vectorization: Literal["sync", "async"] = "async"
+    """`async`: one worker process per real env; `sync`: all envs in the training process."""
+    env_length: int | None = None
+    """Episode length limit of the real train and test envs (None: the env's default, 10 000 for Crafter)."""
+    flush_every: int = 16_000
+    """Real steps between writes of the running (incomplete) episodes, so a killed run loses at most these."""
+    tokenizer_start_epoch: int = 1
+    """First epoch that trains the tokenizer."""
+    world_model_start_epoch: int = 1
+    """First epoch that trains the world model."""
+    agent_start_epoch: int = 1
+    """First epoch that trains the agent in the dream."""
+    eval_every: int = 50
+    """Epochs between evaluations in the real test envs (the last epoch is always evaluated)."""
+    num_test_envs: int = 32
+    """Real test envs stepped together during an evaluation."""
+    eval_episodes: int = 64
+    """Test episodes per evaluation."""
+    eval_temperature: float = 1.0
+    """Sampling temperature of the policy in evaluation (epsilon is 0)."""
+    sb3_num_envs: int = 16
+    """Dream envs an SB3 agent (`--agent sb3:NAME`) learns in."""
+    sb3_steps_per_epoch: int | None = None
+    """Imagined steps per epoch for an SB3 agent (None: the native agent's updates x batch x horizon)."""
+    sb3_n_steps: int = 64
+    """`n_steps` of on-policy SB3 algorithms (PPO, A2C): steps per env between updates."""
+    sb3_batch_size: int = 256
+    """`batch_size` of SB3 algorithms that take one."""
+    sb3_buffer_size: int = 50_000
+    """Replay-buffer size of off-policy SB3 algorithms (DQN): 64x64x3 frames take 12 kB each, twice."""
+    sb3_dream_horizon: int = 100
+    """Dream episodes of an SB3 agent are truncated after this many steps."""
+
