@@ -279,3 +279,123 @@ def test_open_reads_headers_only_and_rss_does_not_grow_with_store(tmp_path: Path
         batch = sampler.sample("tokenizer", batch_size=16, seq_len=20)
     assert batch.frames.shape == (16, 20, 3, 64, 64)
     assert _rss_bytes() - rss0 < 100e6
+
+
+def test_clear_test_split_keeps_train_and_never_reuses_ids(tmp_path: Path):
+    root = tmp_path / "s"
+    store = EpisodeStore.create(root, env_id="crafter")
+    for i in range(3):
+        store.put(make_episode(i, 4 + i))
+    for i in range(3, 5):
+        store.put(make_episode(i, 6), split="test")
+    assert store.put(make_episode(5, 3, ended=False), split="test", complete=False) == 5  # newest ids in test
+    assert store.read(4, 0, 6)["actions"].tolist() == make_episode(4, 6).actions.tolist()  # map now open
+    generation = store.generation
+
+    assert store.clear("test") == 3
+    assert store.ids("test") == [] and store.num_episodes("test") == 0 and store.num_frames("test") == 0
+    assert store.generation > generation
+    with pytest.raises(StoreError, match="no episode with id 4"):
+        store.read(4, 0, 6)
+    assert (root / "test").is_dir() and list((root / "test").iterdir()) == []  # files and id folders gone
+    assert store.ids() == [0, 1, 2] and store.num_frames() == 15
+    for i in range(3):
+        assert_same(store.load(i), make_episode(i, 4 + i))
+
+    reopened = EpisodeStore.open(root)
+    assert reopened.problems == [] and reopened.ids() == [0, 1, 2] and reopened.ids("test") == []
+    assert json.loads((root / MARKER).read_text())["next_id"] == 6
+    for i in range(3):
+        assert_same(reopened.load(i), make_episode(i, 4 + i))
+    # The cleared split held the highest ids; they are still never handed out again, reopened or not.
+    assert reopened.put(make_episode(6, 2), split="test") == 6
+    assert store.put(make_episode(7, 2)) == 7
+    assert EpisodeStore.open(root).put(make_episode(8, 2), split="test") == 8
+    assert store.clear("test") == 2  # found on disk, though this store never indexed episodes 6 and 8
+    assert store.ids() == [0, 1, 2, 7] and EpisodeStore.open(root).ids("test") == []
+    assert EpisodeStore.open(root).put(make_episode(9, 2)) == 9
+
+
+def test_clear_empty_split_bad_split_and_temp_files(tmp_path: Path):
+    root = tmp_path / "s"
+    store = EpisodeStore.create(root, env_id="crafter")
+    assert store.clear("test") == 0 and store.clear("train") == 0
+    store.put(make_episode(0, 3))
+    assert store.clear("test") == 0 and store.ids() == [0]
+    assert "next_id" not in json.loads((root / MARKER).read_text())  # nothing deleted, marker untouched
+    with pytest.raises(ValueError, match="unknown split 'valid'"):
+        store.clear("valid")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    folder = root / "test" / "000"
+    folder.mkdir()
+    stale = folder / f".000004.safetensors.{dead.pid}.tmp"
+    live = folder / f".000005.safetensors.{os.getpid()}.tmp"  # this process may still be writing it
+    stale.write_bytes(b"partial")
+    live.write_bytes(b"partial")
+    assert store.clear("test") == 0
+    assert not stale.exists() and live.exists()  # so its folder stays too
+    assert EpisodeStore.open(root).ids() == [0]
+
+
+def _interrupt_file_removals(monkeypatch, stop_at: int) -> None:
+    """Make Path.unlink / Path.rmdir raise KeyboardInterrupt at removal number `stop_at` (0-based)."""
+    real_unlink, real_rmdir = Path.unlink, Path.rmdir
+    calls = []
+
+    def counted(real, path, *args, **kwargs):
+        if len(calls) == stop_at:
+            raise KeyboardInterrupt("killed mid-clear")
+        calls.append(path)
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "unlink", lambda p, *a, **k: counted(real_unlink, p, *a, **k))
+    monkeypatch.setattr(Path, "rmdir", lambda p: counted(real_rmdir, p))
+
+
+def test_clear_interrupted_at_any_point_leaves_an_openable_store(tmp_path: Path, monkeypatch):
+    """Stop a clear before each file or folder removal: what is left on disk must open, all whole."""
+    steps = 3 + 2  # three episode files in two id folders
+    for stop_at in range(steps + 1):
+        root = tmp_path / f"s{stop_at}"
+        store = EpisodeStore.create(root, env_id="crafter")
+        store.put(make_episode(0, 5))
+        store.put(make_episode(1, 6), split="test")
+        store.put(make_episode(2, 7), split="test")
+        store.put(make_episode(1500, 4, ended=False), split="test", episode_id=1500, complete=False)
+        _interrupt_file_removals(monkeypatch, stop_at)
+        if stop_at < steps:
+            with pytest.raises(KeyboardInterrupt):
+                store.clear("test")
+        else:
+            assert store.clear("test") == 3
+        monkeypatch.undo()
+
+        reopened = EpisodeStore.open(root)
+        left = reopened.ids("test")
+        assert reopened.problems == [] and reopened.ids() == [0] and store.ids("test") == left
+        assert len(left) == 3 - min(stop_at, 3)
+        lengths = {1: 6, 2: 7, 1500: 4}
+        for episode_id in left:
+            loaded = reopened.load(episode_id)
+            assert_same(loaded, make_episode(episode_id, lengths[episode_id], ended=episode_id != 1500))
+        assert_same(reopened.load(0), make_episode(0, 5))
+        assert reopened.put(make_episode(3, 2)) == 1501  # no id of the half-cleared split is reused
+        assert reopened.clear("test") == len(left) and EpisodeStore.open(root).ids("test") == []
+
+
+def test_atomic_write_keeps_the_old_file_when_a_write_fails(tmp_path: Path):
+    from deltasim.data.atomic_files import atomic_write, temp_owner, temp_path
+
+    target = tmp_path / "new" / "file.bin"
+    atomic_write(target, [b"old ", b"bytes"])
+    assert target.read_bytes() == b"old bytes"
+
+    def chunks():
+        yield b"half a new"
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write(target, chunks())
+    assert target.read_bytes() == b"old bytes" and list(target.parent.iterdir()) == [target]
+    assert temp_owner(temp_path(target)) == os.getpid() and temp_owner(target) is None

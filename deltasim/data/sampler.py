@@ -12,7 +12,8 @@ import numpy as np
 import torch
 from einops import rearrange
 
-from deltasim.data.store import EpisodeStore, StoreError, _atomic_write, check_split
+from deltasim.data.atomic_files import atomic_write
+from deltasim.data.store import EpisodeStore, StoreError, check_split
 
 COMPONENTS = ("tokenizer", "world_model", "actor_critic")
 """Components that keep separate sampling counts."""
@@ -202,7 +203,7 @@ class SegmentSampler:
 
     def save(self, path: str | Path) -> None:
         """Write the state as JSON atomically (temp file, fsync, rename)."""
-        _atomic_write(Path(path), [json.dumps(self.state_dict()).encode()])
+        atomic_write(Path(path), [json.dumps(self.state_dict()).encode()])
 
     def load(self, path: str | Path) -> None:
         """Restore the state written by `save`; ValueError naming the path if it is unreadable."""

@@ -2,26 +2,26 @@
 
 Layout::
 
-    root/deltasim-store.json                 marker: format, version, env_id, frame_shape
+    root/deltasim-store.json                 marker: format, version, env_id, frame_shape[, next_id]
     root/{train,test}/000/000123.safetensors one episode; folder = id // 1000
 
 Each file is a plain safetensors file (no pickle) whose header metadata holds the format version, id, split,
 complete flag and achievements. Writes go to a temporary file in the same folder, are fsynced and then renamed
-over the target, so a killed process never leaves a half-written episode. Only headers are read when a store
-is opened; frames are memory-mapped on demand (a small LRU of open maps), so RAM does not grow with the store.
+over the target, so a killed process never leaves a half-written episode (see `deltasim.data.atomic_files`).
+Only headers are read when a store is opened (see `deltasim.data.store_index`); frames are memory-mapped on
+demand (a small LRU of open maps), so RAM does not grow with the store. Ids are never reused: new ids start
+above every id on disk and above the marker's `next_id`, which `EpisodeStore.clear` raises before it deletes.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import warnings
 from collections import OrderedDict
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from deltasim.data.atomic_files import atomic_write, fsync_dir
 from deltasim.data.episode import (
     ARRAY_FIELDS,
     FIELD_DTYPES,
@@ -29,31 +29,18 @@ from deltasim.data.episode import (
     EpisodeHeader,
     encode_episode,
     parse_header,
-    read_header,
 )
+from deltasim.data.store_index import SUFFIX, EpisodeInfo, StoreIndex, scan_split
 
 STORE_FORMAT = "deltasim-episode-store"
 STORE_VERSION = 1
 MARKER = "deltasim-store.json"
 SPLITS = ("train", "test")
-SUFFIX = ".safetensors"
 _MAX_OPEN_MAPS = 32
 
 
 class StoreError(Exception):
     """A problem with an episode store or one of its files; the message names the path and the problem."""
-
-
-@dataclass
-class EpisodeInfo:
-    """Index entry of one stored episode (read from its file header only)."""
-
-    id: int
-    split: str
-    length: int
-    complete: bool
-    path: Path
-    achievements: dict[str, int] = field(default_factory=dict)
 
 
 def check_split(split: str) -> str:
@@ -63,60 +50,27 @@ def check_split(split: str) -> str:
     return split
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, chunks: list) -> None:
-    """Write byte chunks to `path` via a same-folder temp file, fsync and os.replace."""
-    if not path.parent.is_dir():
-        path.parent.mkdir(parents=True)
-        _fsync_dir(path.parent.parent)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            for chunk in chunks:
-                f.write(chunk)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class EpisodeStore:
-    """Episode store rooted at a folder; see the module docstring for the layout and guarantees."""
+    """Episode store rooted at a folder; see the module docstring for the layout and guarantees.
+
+    `put` writes an episode, `ids`/`info`/`read`/`load` look it up, `refresh` picks up other processes' files
+    and `clear(split)` deletes a whole split (the reference Delta-IRIS empties the test split every 50 epochs
+    so that test data stays recent); a store killed mid-clear still opens, holding whole episodes only.
+    """
 
     def __init__(self, root: Path, marker: dict):
         """Use `EpisodeStore.create` or `EpisodeStore.open`."""
         self.root = root
         self.env_id: str = marker["env_id"]
         self.frame_shape: tuple[int, ...] = tuple(marker.get("frame_shape", (64, 64, 3)))
-        self.problems: list[str] = []
-        self._infos: dict[int, EpisodeInfo] = {}
-        self._corrupt: dict[int, tuple[Path, str]] = {}
-        self._stats: dict[Path, tuple[int, int]] = {}
+        self._index = StoreIndex(root, SPLITS, self.frame_shape)
+        self._infos, self._corrupt = self._index.infos, self._index.corrupt  # shared, read-only here
+        self.problems: list[str] = self._index.problems
+        """Every corrupt file found (path: reason), each also reported by a warning."""
         self._maps: OrderedDict[int, tuple[EpisodeHeader, np.memmap]] = OrderedDict()
         self._split_cache: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}
-        self._next_id = 0
         self.generation = 0
-        """Incremented whenever the index changes (a put or a refresh that found changes)."""
+        """Incremented whenever the index changes (a put, a clear or a refresh that found changes)."""
         self.refresh(clean=True)
 
     @classmethod
@@ -157,32 +111,18 @@ class EpisodeStore:
         root.mkdir(parents=True, exist_ok=True)
         for split in SPLITS:
             (root / split).mkdir(exist_ok=True)
-        _atomic_write(root / MARKER, [json.dumps(marker, indent=2).encode()])
+        atomic_write(root / MARKER, [json.dumps(marker, indent=2).encode()])
         return cls(root, marker)
 
     @classmethod
     def open(cls, root: str | Path) -> EpisodeStore:
         """Open an existing store, reading only file headers; StoreError if `root` is not a store."""
         root = Path(root)
-        marker_path = root / MARKER
         if not root.is_dir():
             raise StoreError(
                 f"{root} does not exist or is not a folder, so it is not a deltasim episode store"
             )
-        if not marker_path.is_file():
-            raise StoreError(f"{root} is not a deltasim episode store (no {MARKER})")
-        try:
-            marker = json.loads(marker_path.read_text())
-            ok = isinstance(marker, dict) and marker.get("format") == STORE_FORMAT and "env_id" in marker
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise StoreError(f"{marker_path} is unreadable or not JSON ({e})") from None
-        if not ok:
-            raise StoreError(f"{marker_path} is not a deltasim episode store marker: {marker!r}")
-        if int(marker.get("version", 0)) > STORE_VERSION:
-            raise StoreError(
-                f"{marker_path} has store version {marker['version']}, newer than {STORE_VERSION}"
-            )
-        return cls(root, marker)
+        return cls(root, _read_marker(root))
 
     def path_for(self, episode_id: int, split: str) -> Path:
         """File path of an episode id in a split."""
@@ -194,70 +134,12 @@ class EpisodeStore:
         Needed only to see files written by another process; `put` updates the index itself.
         With `clean`, leftover temp files of dead writers are deleted.
         """
-        seen: set[Path] = set()
-        changed = False
-        for split in SPLITS:
-            split_dir = self.root / split
-            subdirs = (
-                sorted(e.path for e in os.scandir(split_dir) if e.is_dir()) if split_dir.is_dir() else []
-            )
-            for sub in subdirs:
-                for entry in os.scandir(sub):
-                    path = Path(entry.path)
-                    if entry.name.endswith(".tmp"):
-                        if clean:
-                            self._clean_temp(path)
-                        continue
-                    if not (entry.name.endswith(SUFFIX) and entry.name[: -len(SUFFIX)].isdigit()):
-                        continue
-                    seen.add(path)
-                    stat = entry.stat()
-                    if self._stats.get(path) != (stat.st_mtime_ns, stat.st_size):
-                        self._index_file(path, split, int(entry.name[: -len(SUFFIX)]), stat)
-                        changed = True
-        for path in set(self._stats) - seen:
-            episode_id = int(path.name[: -len(SUFFIX)])
-            self._infos.pop(episode_id, None)
-            self._corrupt.pop(episode_id, None)
+        self._index.next_id = max(self._index.next_id, int(_read_marker(self.root).get("next_id", 0)))
+        changed = self._index.scan(clean)
+        for episode_id in changed:
             self._maps.pop(episode_id, None)
-            del self._stats[path]
-            changed = True
         if changed:
             self.generation += 1
-
-    def _clean_temp(self, path: Path) -> None:
-        try:
-            pid = int(path.name.rsplit(".", 2)[-2])
-        except (ValueError, IndexError):
-            pid = -1
-        if pid == os.getpid() or (pid > 0 and _pid_alive(pid)):
-            return  # maybe a live writer
-        path.unlink(missing_ok=True)
-
-    def _index_file(self, path: Path, split: str, episode_id: int, stat: os.stat_result) -> None:
-        self._next_id = max(self._next_id, episode_id + 1)
-        self._maps.pop(episode_id, None)
-        self._stats[path] = (stat.st_mtime_ns, stat.st_size)
-        try:
-            header = read_header(path)
-            if header.episode_id != episode_id or header.split != split:
-                raise ValueError(f"header says episode {header.episode_id} of split {header.split!r}")
-            if header.entries["frames"][0][1:] != self.frame_shape:
-                raise ValueError(
-                    f"frame shape {header.entries['frames'][0][1:]} != store's {self.frame_shape}"
-                )
-        except (OSError, ValueError) as e:
-            problem = f"{path}: {e}"
-            if self._corrupt.get(episode_id) != (path, problem):
-                self.problems.append(problem)
-                warnings.warn(f"skipping corrupt episode file {problem}", stacklevel=3)
-            self._corrupt[episode_id] = (path, problem)
-            self._infos.pop(episode_id, None)
-        else:
-            self._infos[episode_id] = EpisodeInfo(
-                episode_id, split, header.length, header.complete, path, header.achievements
-            )
-            self._corrupt.pop(episode_id, None)
 
     def put(
         self, episode: Episode, split: str = "train", episode_id: int | None = None, complete: bool = True
@@ -276,7 +158,7 @@ class EpisodeStore:
                 f"frame shape {episode.frames.shape[1:]} does not match the store's {self.frame_shape}"
             )
         if episode_id is None:
-            episode_id = self._next_id
+            episode_id = self._index.next_id
             while self.path_for(episode_id, "train").exists() or self.path_for(episode_id, "test").exists():
                 episode_id += 1  # written by another process since our last scan
         else:
@@ -306,13 +188,56 @@ class EpisodeStore:
         }
         path = self.path_for(episode_id, split)
         self._maps.pop(episode_id, None)
-        _atomic_write(path, encode_episode(episode, meta))
-        stat = path.stat()
-        self._stats[path] = (stat.st_mtime_ns, stat.st_size)
-        self._infos[episode_id] = EpisodeInfo(episode_id, split, len(episode), complete, path, achievements)
-        self._next_id = max(self._next_id, episode_id + 1)
+        atomic_write(path, encode_episode(episode, meta))
+        self._index.add(EpisodeInfo(episode_id, split, len(episode), complete, path, achievements))
         self.generation += 1
         return episode_id
+
+    def clear(self, split: str) -> int:
+        """Delete every episode file of `split` (complete, in progress or corrupt); returns how many.
+
+        Crash-safe: the marker's `next_id` is raised first (so ids of deleted episodes are never handed out
+        again), then the files are unlinked one by one (each unlink is atomic, so a kill mid-clear leaves
+        whole episodes only) and last the emptied id folders are removed. Temp files of live writers, and so their
+        folders, are left alone; do not clear a split that another process is writing to.
+        """
+        check_split(split)
+        split_dir = self.root / split
+        folders = scan_split(split_dir, clean_temps=True)
+        files = [(episode_id, Path(entry.path)) for _, found in folders for episode_id, entry in found]
+        if files:
+            self._raise_next_id(max(episode_id for episode_id, _ in files) + 1)
+        for episode_id in {episode_id for episode_id, _ in files} | set(self.ids(split)):
+            self._maps.pop(episode_id, None)  # close the memory maps before their files go
+        removed = 0
+        try:
+            for _, path in files:
+                try:
+                    path.unlink()
+                    removed += 1
+                except FileNotFoundError:
+                    pass  # already gone (another process)
+            for folder, _ in folders:
+                try:
+                    folder.rmdir()
+                except OSError:
+                    pass  # still holds a live writer's temp file or a new episode
+        except BaseException:
+            self.refresh()  # index what is left
+            raise
+        if folders:
+            fsync_dir(split_dir)
+        self._index.drop_split(split)
+        self.generation += 1
+        return removed
+
+    def _raise_next_id(self, next_id: int) -> None:
+        """Make sure no id below `next_id` is allocated again, by this or any later process (atomic)."""
+        self._index.next_id = max(self._index.next_id, next_id)
+        marker = _read_marker(self.root)
+        if int(marker.get("next_id", 0)) < self._index.next_id:
+            marker["next_id"] = self._index.next_id
+            atomic_write(self.root / MARKER, [json.dumps(marker, indent=2).encode()])
 
     def ids(self, split: str = "train", complete_only: bool = False) -> list[int]:
         """Sorted ids of the readable episodes of a split."""
@@ -404,3 +329,20 @@ class EpisodeStore:
             f"EpisodeStore({str(self.root)!r}, env_id={self.env_id!r}, train={self.num_episodes('train')} eps/"
             f"{self.num_frames('train')} frames, test={self.num_episodes('test')} eps)"
         )
+
+
+def _read_marker(root: Path) -> dict:
+    """The validated marker of the store at `root`; StoreError if it is missing, unreadable or foreign."""
+    marker_path = root / MARKER
+    if not marker_path.is_file():
+        raise StoreError(f"{root} is not a deltasim episode store (no {MARKER})")
+    try:
+        marker = json.loads(marker_path.read_text())
+        ok = isinstance(marker, dict) and marker.get("format") == STORE_FORMAT and "env_id" in marker
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise StoreError(f"{marker_path} is unreadable or not JSON ({e})") from None
+    if not ok:
+        raise StoreError(f"{marker_path} is not a deltasim episode store marker: {marker!r}")
+    if int(marker.get("version", 0)) > STORE_VERSION:
+        raise StoreError(f"{marker_path} has store version {marker['version']}, newer than {STORE_VERSION}")
+    return marker

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from deltasim.data.atomic_files import atomic_write
 from deltasim.training.state import load_training_state, save_training_state
 
 PHASES = ("collect", "tokenizer", "world_model", "agent", "eval", "checkpoint")
@@ -77,12 +77,7 @@ class RunProgress:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    atomic_write(path, [text.encode()])
 
 
 class RunState:
