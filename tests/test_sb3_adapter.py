@@ -245,6 +245,51 @@ def test_next_step_env_that_ignores_reset_mask_is_refused():
             venv.step(rng.integers(0, 2, size=4))
 
 
+def test_disabled_dream_env_presents_same_step_autoreset(tiny_ckpt):
+    import deltasim  # noqa: F401  (registers the dream envs)
+    from deltasim.checkpoint import load_checkpoint
+    from deltasim.dream.starts import StartContexts
+
+    def dream(mode):
+        vector_env = gymnasium.make_vec("DeltaIris-Crafter-v0", num_envs=3, ckpt=tiny_ckpt, device="cpu",
+                                        horizon=3, autoreset_mode=mode)
+        return SB3VecEnv(vector_env)
+
+    # A SAME_STEP dream with the same seed is the reference: its rows restart inside the ending step.
+    venv, reference = dream(AutoresetMode.DISABLED), dream(AutoresetMode.SAME_STEP)
+    assert venv.autoreset_mode == AutoresetMode.DISABLED
+    bank = StartContexts.from_tensors(load_checkpoint(tiny_ckpt).tensors).frames[:, -1].numpy()  # (B, 64, 64, 3)
+    venv.seed(5)
+    reference.seed(5)
+    np.testing.assert_array_equal(venv.reset(), reference.reset())
+    rng = np.random.default_rng(0)
+    finished = 0
+    for _ in range(7):
+        actions = rng.integers(0, 17, size=3)
+        obs, rewards, dones, infos = venv.step(actions)
+        ref_obs, ref_rewards, ref_dones, ref_infos = reference.step(actions)
+        np.testing.assert_array_equal(obs, ref_obs)
+        np.testing.assert_array_equal(rewards, ref_rewards)
+        np.testing.assert_array_equal(dones, ref_dones)
+        steps = venv.vector_env.unwrapped.steps  # the dream's own per-row step counters
+        assert steps.max() < 3  # no row dreams past its end: finished rows were restarted in this step
+        for i in range(3):
+            assert infos[i]["TimeLimit.truncated"] is ref_infos[i]["TimeLimit.truncated"]
+            assert infos[i]["episode_step"] == ref_infos[i]["episode_step"]  # the terminal step's info
+            assert ("terminal_observation" in infos[i]) == bool(dones[i])
+            if dones[i]:
+                finished += 1
+                terminal = infos[i]["terminal_observation"]
+                assert terminal.shape == (64, 64, 3) and terminal.dtype == np.uint8
+                np.testing.assert_array_equal(terminal, ref_infos[i]["terminal_observation"])
+                assert infos[i]["episode_step"] >= 1
+                assert venv.reset_infos[i]["episode_step"] == 0 and steps[i] == 0  # a fresh episode...
+                assert (bank == obs[i]).all(axis=(1, 2, 3)).any()  # ...shown from a real start frame
+    assert finished >= 6  # horizon 3 over 7 steps: every row ended at least twice
+    venv.close()
+    reference.close()
+
+
 SMALL_CNN = dict(features_extractor_kwargs=dict(features_dim=64))
 
 

@@ -10,85 +10,43 @@ wrapped env, read from `metadata["autoreset_mode"]`:
 - `NEXT_STEP` / `DISABLED`: after a step in which some envs finished, the adapter immediately resets only
   those envs with gymnasium's partial-reset protocol, `reset(options={"reset_mask": mask})` (a bool
   `(num_envs,)` array; gymnasium >= 1.1 `SyncVectorEnv`/`AsyncVectorEnv` implement it), so the wrapped env
-  never takes its own reset step and SB3 sees same-step semantics. A wrapped env that refuses the option, or
+  never takes its own reset step and SB3 sees same-step semantics (a DISABLED `DreamVectorEnv`'s finished
+  rows are thus restarted at once instead of dreaming on). A wrapped env that refuses the option, or
   that ignores it and resets envs outside the mask (detected: their observations change), raises a
   `RuntimeError` asking for `SAME_STEP`.
 
 For episode statistics (`info["episode"]`, SB3's `ep_rew_mean`), wrap the adapter in SB3's `VecMonitor`.
+The conversions between the two APIs (infos, observation rows, seeds, options) are in `sb3_conversions.py`.
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
 import numpy as np
-import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from deltasim.dream.sb3_conversions import (
+    batch_row,
+    options_argument,
+    read_autoreset_mode,
+    rows_equal,
+    seed_argument,
+    set_rows,
+    to_numpy,
+    unbatch_info,
+)
+
+__all__ = ["GymnasiumVecEnvAdapter", "SB3VecEnv", "unbatch_info"]  # unbatch_info: re-exported, as before
+
 _FINAL_KEYS = ("final_obs", "final_info")
-
-
-def _to_numpy(value: Any) -> Any:
-    """Torch tensors (any device) -> numpy; dicts converted per key; anything else unchanged."""
-    if isinstance(value, torch.Tensor):
-        return value.detach().cpu().numpy()
-    if isinstance(value, Mapping):
-        return {key: _to_numpy(item) for key, item in value.items()}
-    return value
-
-
-def _row(batch: Any, index: int) -> Any:
-    """Row `index` of a batched observation/info leaf (ndarray, tensor, sequence or dict of them), copied."""
-    if isinstance(batch, Mapping):
-        return {key: _row(item, index) for key, item in batch.items()}
-    item = _to_numpy(batch)[index]
-    return _to_numpy(item).copy() if isinstance(item, (np.ndarray, torch.Tensor)) else item
-
-
-def _leaf_row(value: Any, index: int, num_envs: int) -> Any:
-    """Env `index`'s entry of a batched info value; values not batched over envs are shared as they are."""
-    value = _to_numpy(value)
-    if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == num_envs:
-        item = value[index]
-        return item.copy() if isinstance(item, np.ndarray) else item
-    if isinstance(value, (list, tuple)) and len(value) == num_envs:
-        return value[index]
-    return value
-
-
-def unbatch_info(info: Mapping[str, Any], num_envs: int) -> list[dict[str, Any]]:
-    """A gymnasium vector info (dict of batched arrays with `_key` masks) -> one dict per env.
-
-    Env `i`'s dict holds key `k` only where the mask `info["_k"][i]` is true (no mask: every env has it).
-    Nested dicts (e.g. `final_info`) are converted recursively and kept when non-empty. A key `_k` is
-    treated as a mask only when `k` is also present.
-    """
-    if not isinstance(info, Mapping):
-        raise TypeError(f"vector env info must be a dict of batched values, got {type(info).__name__}")
-    per_env: list[dict[str, Any]] = [{} for _ in range(num_envs)]
-    for key, value in info.items():
-        if key.startswith("_") and key[1:] in info:
-            continue  # a mask, consumed with its key
-        mask = info.get(f"_{key}")
-        mask = None if mask is None else np.asarray(_to_numpy(mask), dtype=bool).reshape(-1)
-        if mask is not None and mask.shape != (num_envs,):
-            raise ValueError(f"info mask '_{key}' must have shape ({num_envs},), got {mask.shape}")
-        nested = unbatch_info(value, num_envs) if isinstance(value, Mapping) else None
-        for i in range(num_envs):
-            if mask is not None and not mask[i]:
-                continue
-            if nested is None:
-                per_env[i][key] = _leaf_row(value, i, num_envs)
-            elif nested[i] or mask is not None:
-                per_env[i][key] = nested[i]
-    return per_env
 
 
 class GymnasiumVecEnvAdapter(VecEnv):
@@ -117,7 +75,7 @@ class GymnasiumVecEnvAdapter(VecEnv):
                 "for single gymnasium envs use stable_baselines3's DummyVecEnv"
             )
         self._vector_env = vector_env
-        self._autoreset_mode = _read_autoreset_mode(vector_env)
+        self._autoreset_mode = read_autoreset_mode(vector_env)
         self._actions: Any = None
         super().__init__(
             vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space
@@ -135,8 +93,8 @@ class GymnasiumVecEnvAdapter(VecEnv):
 
     def reset(self) -> VecEnvObs:
         """Reset every env (with the seeds from `seed()` and options from `set_options()`, used once)."""
-        seed = _seed_argument(self._seeds)
-        options = _options_argument(self._options)
+        seed = seed_argument(self._seeds)
+        options = options_argument(self._options)
         obs, info = self._vector_env.reset(seed=seed, options=options)
         self.reset_infos = unbatch_info(info, self.num_envs)
         self._reset_seeds()
@@ -175,16 +133,16 @@ class GymnasiumVecEnvAdapter(VecEnv):
             final_mask = info.get("_final_obs")
             final_infos = unbatch_info(info.get("final_info", {}), self.num_envs)
             for i in finished:
-                if final_obs is None or (final_mask is not None and not _to_numpy(final_mask)[i]):
+                if final_obs is None or (final_mask is not None and not to_numpy(final_mask)[i]):
                     raise RuntimeError(
                         f"{type(self._vector_env).__name__} declares SAME_STEP autoreset but env {i} finished "
                         "without info['final_obs']"
                     )
                 self.reset_infos[i] = infos[i]
-                infos[i] = {**infos[i], **final_infos[i], "terminal_observation": _row(final_obs, i)}
+                infos[i] = {**infos[i], **final_infos[i], "terminal_observation": batch_row(final_obs, i)}
         elif finished.size:
             for i in finished:
-                infos[i]["terminal_observation"] = _row(obs, i)
+                infos[i]["terminal_observation"] = batch_row(obs, i)
             obs = self._reset_finished(obs, dones)
         for i in range(self.num_envs):
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
@@ -204,7 +162,7 @@ class GymnasiumVecEnvAdapter(VecEnv):
             ) from error
         reset_obs = self._check_obs(reset_obs, "reset(options={'reset_mask': ...})")
         keep = ~dones
-        if keep.any() and not _rows_equal(reset_obs, obs, keep):
+        if keep.any() and not rows_equal(reset_obs, obs, keep):
             raise RuntimeError(
                 f"{name} has {mode} autoreset and ignored reset(options={{'reset_mask': mask}}): envs outside "
                 "the mask changed their observation; build the vector env with autoreset_mode=SAME_STEP"
@@ -212,11 +170,11 @@ class GymnasiumVecEnvAdapter(VecEnv):
         reset_infos = unbatch_info(reset_info, self.num_envs)
         for i in np.flatnonzero(dones):
             self.reset_infos[i] = reset_infos[i]
-        return _set_rows(obs, reset_obs, dones)
+        return set_rows(obs, reset_obs, dones)
 
     def _check_obs(self, obs: Any, where: str) -> VecEnvObs:
         """Batched observations as (copied) numpy, shape-checked against the single observation space."""
-        obs = _to_numpy(obs)
+        obs = to_numpy(obs)
         space = self.observation_space
         if isinstance(space, spaces.Dict):
             return {
@@ -234,7 +192,7 @@ class GymnasiumVecEnvAdapter(VecEnv):
         return array
 
     def _check_flags(self, values: Any, what: str) -> np.ndarray:
-        array = np.asarray(_to_numpy(values))
+        array = np.asarray(to_numpy(values))
         if array.shape != (self.num_envs,):
             raise ValueError(
                 f"{type(self._vector_env).__name__}.step returned {what} of shape {array.shape}, "
@@ -247,7 +205,7 @@ class GymnasiumVecEnvAdapter(VecEnv):
         space = self.action_space
         if isinstance(space, (spaces.Dict, spaces.Tuple)) or space.shape is None:
             return actions
-        actions = np.asarray(_to_numpy(actions))
+        actions = np.asarray(to_numpy(actions))
         expected = (self.num_envs, *space.shape)
         if actions.shape != expected:
             raise ValueError(
@@ -273,13 +231,13 @@ class GymnasiumVecEnvAdapter(VecEnv):
             return [None] * self.num_envs
         # DreamVectorEnv.render() tiles the batch into one picture; its render_frames() gives one per env.
         render_frames = getattr(self._vector_env.unwrapped, "render_frames", None)
-        frames = _to_numpy(render_frames() if callable(render_frames) else self._vector_env.render())
+        frames = to_numpy(render_frames() if callable(render_frames) else self._vector_env.render())
         if frames is None:
             return [None] * self.num_envs
         if isinstance(frames, np.ndarray) and frames.ndim == 4 and frames.shape[0] == self.num_envs:
             return list(frames)
         if isinstance(frames, (list, tuple)) and len(frames) == self.num_envs:
-            return [None if frame is None else np.asarray(_to_numpy(frame)) for frame in frames]
+            return [None if frame is None else np.asarray(to_numpy(frame)) for frame in frames]
         raise ValueError(
             f"{type(self._vector_env).__name__}.render() must return one frame per env "
             f"({self.num_envs}), got {type(frames).__name__}"
@@ -327,55 +285,3 @@ class GymnasiumVecEnvAdapter(VecEnv):
 
 SB3VecEnv = GymnasiumVecEnvAdapter
 """Short alias of `GymnasiumVecEnvAdapter`."""
-
-
-def _read_autoreset_mode(vector_env: gymnasium.vector.VectorEnv) -> AutoresetMode:
-    mode = (vector_env.metadata or {}).get("autoreset_mode")
-    if mode is None:
-        raise ValueError(
-            f"{type(vector_env).__name__}.metadata lacks 'autoreset_mode': declare "
-            "AutoresetMode.SAME_STEP (preferred) or NEXT_STEP so the adapter knows how episodes restart"
-        )
-    try:
-        return AutoresetMode(mode)
-    except ValueError:
-        raise ValueError(
-            f"{type(vector_env).__name__}.metadata['autoreset_mode'] = {mode!r} is not a gymnasium AutoresetMode"
-        ) from None
-
-
-def _seed_argument(seeds: list[int | None]) -> int | list[int | None] | None:
-    """SB3's per-env seeds as the wrapped reset's `seed`: None, the first of consecutive ints, or a list."""
-    if all(seed is None for seed in seeds):
-        return None
-    if all(seed is not None for seed in seeds) and list(seeds) == list(
-        range(seeds[0], seeds[0] + len(seeds))
-    ):
-        return int(seeds[0])
-    return list(seeds)
-
-
-def _options_argument(options: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """SB3's per-env reset options as one options dict (a vector env's reset takes one for all envs)."""
-    if all(not option for option in options):
-        return None
-    if any(option != options[0] for option in options[1:]):
-        raise ValueError(
-            "per-env reset options differ, but a gymnasium vector env's reset(options=...) takes one dict "
-            f"for all envs; got {options!r}"
-        )
-    return dict(options[0])
-
-
-def _rows_equal(a: VecEnvObs, b: VecEnvObs, mask: np.ndarray) -> bool:
-    if isinstance(a, Mapping):
-        return all(_rows_equal(a[key], b[key], mask) for key in a)
-    return bool(np.array_equal(np.asarray(a)[mask], np.asarray(b)[mask]))
-
-
-def _set_rows(dst: VecEnvObs, src: VecEnvObs, mask: np.ndarray) -> VecEnvObs:
-    """`dst` with the rows in `mask` taken from `src` (dst is the adapter's own copy, edited in place)."""
-    if isinstance(dst, Mapping):
-        return {key: _set_rows(dst[key], src[key], mask) for key in dst}
-    dst[mask] = np.asarray(src)[mask]
-    return dst
