@@ -17,7 +17,8 @@ import tyro
 
 @dataclass
 class Collect:
-    """Collect random-policy experience from a real env into an episode store and print its Crafter score."""
+    """Collect random-policy experience from a real env into an episode store and print its score (Crafter
+    score for crafter; mean return and human-normalised score for atari:<Game>)."""
 
     out: Path
     """Episode store folder (created if absent; an existing store is appended to)."""
@@ -36,7 +37,9 @@ class Collect:
     epsilon: float = 1.0
     """Probability of a uniform random action; below 1 needs an agent, which this command has not yet."""
     length: int | None = None
-    """Episode length limit (env default if unset: 10000 for Crafter)."""
+    """Episode time limit (env default if unset). crafter: env steps (default 10000); atari:<Game>: raw
+    frames since the game reset, 4 per agent step, no-ops included (the env's `max_raw_frames`; default
+    20000)."""
     progress: bool = True
     """Show a progress bar."""
     report_json: Path | None = None
@@ -47,7 +50,7 @@ class Collect:
         from deltasim.data.collector import Collector
         from deltasim.data.policies import RandomPolicy
         from deltasim.data.store import EpisodeStore
-        from deltasim.envs import make_real_vector_env
+        from deltasim.envs import make_real_vector_env, split_env_kwargs
 
         if self.steps <= 0 or self.num_envs <= 0:
             raise SystemExit(f"--steps and --num-envs must be positive, got {self.steps} and {self.num_envs}")
@@ -58,10 +61,16 @@ class Collect:
                 f"--epsilon {self.epsilon} < 1 needs an agent to follow; collect supports only random "
                 "actions (epsilon 1.0) for now"
             )
-        env_kwargs = {} if self.length is None else {"length": self.length}
-        envs = make_real_vector_env(
-            self.env, self.num_envs, seed=self.seed, vectorization_mode=self.vectorization, **env_kwargs
-        )
+        if self.length is not None and self.length <= 0:
+            raise SystemExit(f"--length must be positive, got {self.length}")
+        # the store split is only where episodes go: every env follows its train protocol
+        env_kwargs = split_env_kwargs(self.env, "train", self.length)  # atari: --length is max_raw_frames
+        try:
+            envs = make_real_vector_env(
+                self.env, self.num_envs, seed=self.seed, vectorization_mode=self.vectorization, **env_kwargs
+            )
+        except ValueError as error:  # a bad env name or --length (e.g. Atari's limit is above 30 no-ops)
+            raise SystemExit(f"collect: {error}") from error
         try:
             frame_shape = tuple(envs.single_observation_space.shape)
             store = EpisodeStore.create(self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape)

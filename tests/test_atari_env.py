@@ -12,9 +12,13 @@ from gymnasium.utils.env_checker import check_env
 from deltasim.envs import make_real_env, make_real_vector_env
 from deltasim.envs.atari import (
     ATARI_100K_GAMES,
+    FRAME_SKIP,
+    NOOP_MAX,
     EpisodicLife,
+    MaxAndSkip,
     NoopReset,
     RawFrameLimit,
+    ResizeFrame,
     make_atari_env,
     resize_frame,
 )
@@ -71,6 +75,43 @@ def test_frame_skip_and_max_pool_match_the_raw_env():
     assert total > 0  # rewards were summed, not just zeros
     assert pooled_differs > 0  # the max over two frames is not just the last frame
     assert info["raw_frames"] == 1 + 4 * 150 == info["episode_frame_number"]
+
+
+def resize_every_frame_stack(game, mode, seed, max_raw_frames):
+    """The previous wrapper stack: every raw frame resized (`ResizeFrame` innermost), the max over two
+    resized frames in a `MaxAndSkip` that does not resize."""
+    env = raw_ale(game)
+    env.unwrapped.seed_game(seed)
+    env.unwrapped.load_game()
+    env = NoopReset(RawFrameLimit(ResizeFrame(env, 64), max_raw_frames), NOOP_MAX if mode == "train" else 1)
+    env = MaxAndSkip(env, FRAME_SKIP)
+    return EpisodicLife(env) if mode == "train" else env
+
+
+@pytest.mark.parametrize("mode", ["train", "test"])
+def test_resizing_only_the_pooled_frames_matches_resizing_every_frame(mode):
+    new = make_atari_env("Breakout", mode=mode, seed=5, max_raw_frames=400)
+    old = resize_every_frame_stack("Breakout", mode, seed=5, max_raw_frames=400)
+    assert new.observation_space == old.observation_space
+    rng = np.random.default_rng(3)
+    (obs_new, info_new), (obs_old, info_old) = new.reset(), old.reset()
+    ends = {"terminated": 0, "truncated": 0}
+    for _ in range(700):
+        assert info_new == info_old
+        np.testing.assert_array_equal(obs_new, obs_old)
+        assert obs_new.shape == (64, 64, 3) and obs_new.dtype == np.uint8
+        action = int(rng.choice(4, p=[0.1, 0.5, 0.2, 0.2]))
+        obs_new, r_new, term_new, trunc_new, info_new = new.step(action)
+        obs_old, r_old, term_old, trunc_old, info_old = old.step(action)
+        assert (r_new, term_new, trunc_new) == (r_old, term_old, trunc_old)
+        if term_new or trunc_new:
+            ends["terminated" if term_new else "truncated"] += 1
+            np.testing.assert_array_equal(obs_new, obs_old)
+            (obs_new, info_new), (obs_old, info_old) = new.reset(), old.reset()
+    # the comparison went through episode ends and resets, not just one stretch of play
+    assert ends["terminated"] + ends["truncated"] >= 2 and ends["truncated"] >= 1
+    if mode == "train":
+        assert ends["terminated"] >= 2  # lives lost: episodes continued the game with a no-op step
 
 
 def test_life_loss_ends_train_episodes_and_continues_the_game():

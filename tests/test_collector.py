@@ -1,4 +1,4 @@
-"""The collector (real Crafter vector envs into a real episode store), the policies and `collect` CLI."""
+"""The collector (real Crafter and Atari vector envs into a real episode store), policies, `collect` CLI."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import SyncVectorEnv
 
+from deltasim.cli import main
 from deltasim.data.collector import Collector
 from deltasim.data.policies import EpsilonGreedy, RandomPolicy
 from deltasim.data.store import EpisodeStore
@@ -212,3 +213,74 @@ def test_collect_cli_end_to_end(tmp_path):
         timeout=60,
     )
     assert bad.returncode != 0 and "epsilon" in bad.stderr
+
+
+def _game_runs(returns, game_scores):
+    """Whether `game_scores` are the sums of consecutive runs of `returns` (one env: episodes in order)."""
+    total, scores = 0.0, iter(game_scores)
+    expected = next(scores, None)
+    for ret in returns:
+        total += ret
+        if expected is not None and np.isclose(total, expected):
+            total, expected = 0.0, next(scores, None)
+    return expected is None
+
+
+@pytest.mark.parametrize("mode", ["train", "test"])
+def test_atari_report_scores_games_not_crafter(tmp_path, mode):
+    store = EpisodeStore.create(tmp_path / "store", env_id="atari:Breakout")
+    envs = make_real_vector_env("atari:Breakout", 1, seed=0, mode=mode, max_raw_frames=800)
+    collector = Collector(envs, store)
+    assert collector.env_id == "atari:Breakout"
+    policy = RandomPolicy(4, seed=0)
+    first = collector.collect(policy, num_steps=450, progress=False)
+    second = collector.collect(policy, num_steps=450, progress=False)  # games span the two calls
+    envs.close()
+    returns = first.returns + second.returns
+    scores = first.game_scores + second.game_scores
+    assert sum(returns) > 0 and len(scores) >= 3
+    if mode == "test":
+        assert scores == returns  # full games: every episode is a game
+    else:
+        assert len(scores) < len(returns)  # a game spans the episodes of its lives
+        assert _game_runs(returns, scores)
+    for report in (first, second):
+        atari = report.atari
+        assert atari is not None and atari.game == "Breakout" and atari.n_episodes == report.episodes
+        assert atari.n_games == len(report.game_scores) > 0
+        assert np.isclose(atari.mean_return, np.mean(report.returns))
+        assert np.isclose(atari.mean_game_score, np.mean(report.game_scores))
+        assert np.isclose(atari.human_normalized_score, (atari.mean_game_score - 1.7) / (30.5 - 1.7))
+        text = report.format()
+        assert "human-normalised score" in text and "Breakout" in text
+        assert "Crafter score" not in text and "collect_wood" not in text
+        as_dict = report.to_dict()
+        assert as_dict["summary"] == atari.to_dict() and as_dict["game_scores"] == report.game_scores
+        assert report.summary is not None and np.isclose(report.summary.mean_return, atari.mean_return)
+
+
+def test_crafter_report_keeps_the_crafter_score(store):
+    envs = _envs(length=20)
+    report = Collector(envs, store).collect(RandomPolicy(NUM_ACTIONS, seed=4), num_steps=60, progress=False)
+    envs.close()
+    assert report.atari is None and report.game_scores == []
+    assert "Crafter score" in report.format() and "human-normalised" not in report.format()
+    assert report.to_dict()["summary"]["crafter_score_percent"] == report.summary.crafter_score_percent
+
+
+def test_collect_cli_atari_length_is_the_raw_frame_limit(tmp_path, capsys):
+    out, report_path = tmp_path / "store", tmp_path / "report.json"
+    args = ["collect", "--out", str(out), "--env", "atari:Breakout", "--num-envs", "2", "--no-progress"]
+    assert main([*args, "--steps", "400", "--length", "160", "--report-json", str(report_path)]) == 0
+    stdout = capsys.readouterr().out
+    assert "human-normalised score" in stdout and "Crafter score" not in stdout
+    report = json.loads(report_path.read_text())
+    assert report["env_id"] == "atari:Breakout" and report["episodes"] >= 4
+    assert max(report["lengths"]) <= 40  # 160 raw frames, 4 per agent step, the no-ops included
+    store = EpisodeStore.open(out)
+    truncated = [store.load(i).truncated[-1] for i in report["episode_ids"]]
+    assert any(truncated)  # the limit did end games
+    with pytest.raises(SystemExit, match="max_raw_frames must exceed the 30"):
+        main([*args, "--steps", "10", "--length", "20"])
+    with pytest.raises(SystemExit, match="--length must be positive"):
+        main([*args, "--steps", "10", "--length", "0"])

@@ -6,12 +6,16 @@ The vector env must autoreset in SAME_STEP mode (what `make_real_vector_env` bui
 as complete. When `collect()` returns (and every `flush_every` steps, if set), every episode still running
 is written as *incomplete*; its id is kept, so the next `collect()` continues the same episode and rewrites
 it under the same id.
+
+The report is env-aware (the env is the store's `env_id`): Crafter episodes get the Crafter score and
+achievements; `atari:<Game>` episodes get mean returns and the human-normalised score of the games' scores
+(in train mode an episode is one life, so a game's score sums its episodes; see `AtariSummary`).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium
@@ -22,7 +26,59 @@ from tqdm.auto import tqdm
 from deltasim.data.episode import Episode
 from deltasim.data.policies import Policy, reset_policy
 from deltasim.data.store import EpisodeStore
+from deltasim.eval.atari_score import ATARI_100K_GAMES, hns
 from deltasim.eval.crafter_score import ACHIEVEMENTS, CrafterSummary, summarize
+
+
+@dataclass
+class AtariSummary:
+    """Returns of Atari episodes and scores of Atari games. A game ends at a real game reset (game over
+    or time limit); in train mode each life is an episode, so a game's score is the sum of its episodes'
+    returns (`EpisodicLife`), and only games ended in the call are scored."""
+
+    game: str
+    n_episodes: int
+    mean_return: float
+    """Mean undiscounted episode return (per life in train mode)."""
+    mean_length: float
+    """Mean episode length in agent steps."""
+    n_games: int
+    """Games that ended during the call (their earlier lives' episodes may come from earlier calls)."""
+    mean_game_score: float | None
+    """Mean score of those games; None if no game ended."""
+    human_normalized_score: float | None
+    """HNS of `mean_game_score` (`deltasim.eval.atari_score.hns`); None if no game ended."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict."""
+        return asdict(self)
+
+    def format(self) -> str:
+        """A human-readable multi-line report."""
+        lines = [
+            f"episodes: {self.n_episodes}",
+            f"return:   {self.mean_return:.3f} (mean per episode)",
+            f"length:   {self.mean_length:.1f}",
+        ]
+        if self.mean_game_score is None:
+            lines.append(f"{self.game}: no game ended yet (no human-normalised score)")
+        else:
+            lines.append(
+                f"{self.game}: {self.n_games} games ended, mean score {self.mean_game_score:.2f}, "
+                f"human-normalised score {self.human_normalized_score:.3f}"
+            )
+        return "\n".join(lines)
+
+
+def atari_game(env_id: str) -> str | None:
+    """The Atari 100k game of an `atari:<Game>` env id (case-insensitive), or None for another env."""
+    family, _, variant = env_id.partition(":")
+    if family != "atari":
+        return None
+    by_lower = {g.lower(): g for g in ATARI_100K_GAMES}
+    if variant.lower() not in by_lower:
+        raise ValueError(f"env id {env_id!r}: unknown Atari 100k game; known: {', '.join(ATARI_100K_GAMES)}")
+    return by_lower[variant.lower()]
 
 
 @dataclass
@@ -45,8 +101,15 @@ class CollectionReport:
     """Store ids of the episodes written incomplete at the end of the call."""
     seconds: float = 0.0
     """Wall-clock duration of the call."""
+    env_id: str = "crafter"
+    """The store's env: which summary `format()` and `to_dict()` report."""
     summary: CrafterSummary | None = None
-    """Crafter-score summary of the finished episodes (None if none finished)."""
+    """Return/length summary of the finished episodes (None if none finished), for every env; its Crafter
+    score and achievement rates mean something for `crafter` only."""
+    atari: AtariSummary | None = None
+    """Atari returns and human-normalised score (`atari:<Game>` envs with a finished episode, else None)."""
+    game_scores: list[float] = field(default_factory=list)
+    """Atari: score of each game that ended during the call (a game spans its lives' episodes)."""
 
     @property
     def steps_per_second(self) -> float:
@@ -64,8 +127,14 @@ class CollectionReport:
             "episode_ids": self.episode_ids,
             "in_progress_ids": self.in_progress_ids,
             "seconds": self.seconds,
-            "summary": None if self.summary is None else self.summary.to_dict(),
+            "env_id": self.env_id,
+            "game_scores": self.game_scores,
+            "summary": None if self._env_summary is None else self._env_summary.to_dict(),
         }
+
+    @property
+    def _env_summary(self) -> CrafterSummary | AtariSummary | None:
+        return self.atari if atari_game(self.env_id) else self.summary
 
     def format(self) -> str:
         """A printable report."""
@@ -73,9 +142,16 @@ class CollectionReport:
             f"collected {self.steps} steps in {self.seconds:.1f} s ({self.steps_per_second:.0f} steps/s); "
             f"{self.episodes} episodes finished, {len(self.in_progress_ids)} in progress"
         )
-        if self.summary is None:
+        summary = self._env_summary
+        if summary is None:
             return head + "\n(no finished episode to score)"
-        return head + "\n" + self.summary.format()
+        if isinstance(summary, CrafterSummary) and self.env_id != "crafter":  # a Crafter score means nothing
+            s = summary
+            return (
+                f"{head}\nepisodes: {s.n_episodes}\nreturn:   {s.mean_return:.3f} +- {s.std_return:.3f}\n"
+                f"length:   {s.mean_length:.1f} +- {s.std_length:.1f}"
+            )
+        return head + "\n" + summary.format()
 
 
 @dataclass
@@ -102,6 +178,20 @@ class _Running:
             truncated=trunc,
             achievements=self.achievements,
         )
+
+
+def _atari_summary(game: str, report: CollectionReport) -> AtariSummary:
+    scores = report.game_scores
+    mean_score = float(np.mean(scores)) if scores else None
+    return AtariSummary(
+        game=game,
+        n_episodes=report.episodes,
+        mean_return=float(np.mean(report.returns)),
+        mean_length=float(np.mean(report.lengths)),
+        n_games=len(scores),
+        mean_game_score=mean_score,
+        human_normalized_score=None if mean_score is None else float(hns(game, mean_score)),
+    )
 
 
 def _achievements(vector: np.ndarray) -> dict[str, int]:
@@ -135,6 +225,10 @@ class Collector:
             )
         self.env = vector_env
         self.store = store
+        self.env_id = store.env_id
+        """The env, as the store names it: picks the report's summary."""
+        self._game = atari_game(self.env_id)  # Atari 100k game name, None for other envs
+        self._game_returns = np.zeros(vector_env.num_envs)  # (N,) Atari: return of each running game so far
         self.split = split
         self.num_envs = vector_env.num_envs
         self._obs: np.ndarray | None = None  # (N, H, W, C) current observation of each env
@@ -163,7 +257,7 @@ class Collector:
             for i, run in enumerate(self._running):
                 run.achievements = self._info_achievements(info, i)
         reset_policy(policy, np.arange(self.num_envs))
-        report = CollectionReport(steps=0, episodes=0)
+        report = CollectionReport(steps=0, episodes=0, env_id=self.env_id)
         bar = tqdm(
             total=num_steps or num_episodes, unit="step" if num_steps else "episode", disable=not progress
         )
@@ -177,6 +271,8 @@ class Collector:
         report.seconds = time.perf_counter() - start
         if report.episodes:
             report.summary = summarize(report.returns, report.lengths, report.achievements)
+            if self._game is not None:
+                report.atari = _atari_summary(self._game, report)
         return report
 
     def _write_in_progress(self) -> list[int]:
@@ -232,6 +328,8 @@ class Collector:
                 run.achievements = self._info_achievements(info["final_info"], i)
                 self._finish(i, bool(terminated[i]), bool(truncated[i]), report)
                 ended.append(i)
+                if self._game is not None:
+                    self._end_game_if_reset(i, info, report)
             # after an end, `info` (and the new _Running) belong to the next episode
             self._running[i].achievements = self._info_achievements(info, i)
         if ended:
@@ -252,6 +350,15 @@ class Collector:
         report.achievements.append(dict(episode.achievements))
         report.episode_ids.append(episode_id)
         self._running[i] = _Running()
+
+    def _end_game_if_reset(self, i: int, info: dict[str, Any], report: CollectionReport) -> None:
+        """Add env i's just finished episode to its game; score the game if the autoreset really reset it
+        (`NoopReset` no-ops taken; 0 when `EpisodicLife` continues the game after a lost life)."""
+        self._game_returns[i] += report.returns[-1]
+        noops, mask = info.get("noops"), info.get("_noops")
+        if noops is None or (mask is not None and not mask[i]) or noops[i] > 0:
+            report.game_scores.append(float(self._game_returns[i]))
+            self._game_returns[i] = 0.0
 
     @staticmethod
     def _info_achievements(info: dict[str, Any], i: int) -> dict[str, int]:

@@ -4,11 +4,13 @@ The wrapper stack, innermost first (baselines-style, as in the reference `make_a
 
 1. `ALE/<Game>-v5` with `frameskip=1`, `repeat_action_probability=0.0` (no sticky actions, i.e.
    NoFrameskip-v4 dynamics), the minimal action set and no ALE-side frame limit;
-2. `ResizeFrame`: every raw frame resized to `size x size` RGB (PIL bilinear; not grayscale);
-3. `RawFrameLimit`: truncates after 20 000 (train) / 108 000 (test) raw frames since the real game reset;
-4. `NoopReset`: U{1..30} no-op frames after a real reset in train mode, exactly 1 in test mode;
-5. `MaxAndSkip`: each action repeated 4 times, rewards summed, pixel-wise max of the last two frames;
-6. `EpisodicLife` (train mode only): losing a life ends the episode (`terminated`); the game itself is
+2. `RawFrameLimit`: truncates after 20 000 (train) / 108 000 (test) raw frames since the real game reset;
+3. `NoopReset`: U{1..30} no-op frames after a real reset in train mode, exactly 1 in test mode;
+4. `MaxAndSkip`: each action repeated 4 times, rewards summed; the last two raw frames are resized to
+   `size x size` RGB (PIL bilinear; not grayscale) and their pixel-wise max is the observation. Only
+   the frames it returns are resized (2 per agent step, 1 per reset): the observations equal those of
+   resizing every raw frame first (`ResizeFrame` innermost), at half the resizing cost or less;
+5. `EpisodicLife` (train mode only): losing a life ends the episode (`terminated`); the game itself is
    reset only after a real game over or a time-limit truncation.
 
 Rewards are not clipped (the world model uses sign classes). `info` carries `lives`, `raw_frames`
@@ -68,7 +70,8 @@ def resize_frame(frame: np.ndarray, size: int) -> np.ndarray:
 
 
 class ResizeFrame(gymnasium.ObservationWrapper, RecordConstructorArgs):
-    """Resizes every raw RGB frame to uint8 `(size, size, 3)` (PIL bilinear)."""
+    """Resizes every raw RGB frame to uint8 `(size, size, 3)` (PIL bilinear). Not in `make_atari_env`'s
+    stack (`MaxAndSkip(size=...)` resizes only the frames it keeps); the reference for that stack."""
 
     def __init__(self, env: gymnasium.Env, size: int = 64) -> None:
         if size <= 0:
@@ -134,26 +137,44 @@ class NoopReset(gymnasium.Wrapper, RecordConstructorArgs):
 
 class MaxAndSkip(gymnasium.Wrapper, RecordConstructorArgs):
     """Repeats each action `skip` times (stopping early when the episode ends), sums the rewards and
-    returns the pixel-wise max of the last two frames (removes Atari sprite flicker)."""
+    returns the pixel-wise max of the last two frames (removes Atari sprite flicker).
 
-    def __init__(self, env: gymnasium.Env, skip: int = FRAME_SKIP) -> None:
+    With `size`, the raw frames it returns (the last two of a step, the reset frame) are first resized
+    to uint8 `(size, size, 3)` (`resize_frame`), so the max is over resized frames, exactly as with a
+    `ResizeFrame` below this wrapper, without resizing the frames that the max discards."""
+
+    def __init__(self, env: gymnasium.Env, skip: int = FRAME_SKIP, size: int | None = None) -> None:
         if skip < 1:
             raise ValueError(f"MaxAndSkip: skip must be >= 1, got {skip}")
-        RecordConstructorArgs.__init__(self, skip=skip)
+        if size is not None and size <= 0:
+            raise ValueError(f"MaxAndSkip: size must be positive or None, got {size}")
+        RecordConstructorArgs.__init__(self, skip=skip, size=size)
         gymnasium.Wrapper.__init__(self, env)
         self.skip = skip
+        self.size = size
+        if size is not None:
+            self.observation_space = spaces.Box(0, 255, (size, size, 3), np.uint8)
+
+    def _frame(self, frame: np.ndarray) -> np.ndarray:
+        return frame if self.size is None else resize_frame(frame, self.size)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the inner env; the (resized) reset frame."""
+        obs, info = self.env.reset(**kwargs)
+        return self._frame(obs), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """`skip` raw frames with the same action."""
         total_reward = 0.0
-        last_two: list[np.ndarray] = []
+        last_two: list[np.ndarray] = []  # raw frames, each (H, W, 3)
         for _ in range(self.skip):
             obs, reward, terminated, truncated, info = self.env.step(action)
             total_reward += float(reward)
             last_two = [*last_two[-1:], obs]
             if terminated or truncated:
                 break
-        pooled = last_two[0] if len(last_two) == 1 else np.maximum(last_two[0], last_two[1])
+        frames = [self._frame(frame) for frame in last_two]  # each (size, size, 3) if resizing
+        pooled = frames[0] if len(frames) == 1 else np.maximum(frames[0], frames[1])
         return pooled, total_reward, bool(terminated), bool(truncated), info
 
 
@@ -214,6 +235,8 @@ def make_atari_env(
         raise ValueError(f"Atari env mode must be 'train' or 'test', got {mode!r}")
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"Atari env render_mode must be None or 'rgb_array', got {render_mode!r}")
+    if size <= 0:
+        raise ValueError(f"Atari env size must be positive, got {size}")
     game = canonical_game_name(game)
     train = mode == "train"
     noop_max = NOOP_MAX if train else 1
@@ -239,10 +262,9 @@ def make_atari_env(
     if seed is not None:
         base.seed_game(seed)
         base.load_game()
-    env = ResizeFrame(env, size)
     env = RawFrameLimit(env, max_raw_frames)
     env = NoopReset(env, noop_max)
-    env = MaxAndSkip(env, FRAME_SKIP)
+    env = MaxAndSkip(env, FRAME_SKIP, size=size)
     if train:
         env = EpisodicLife(env)
     return env
