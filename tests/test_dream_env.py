@@ -95,6 +95,23 @@ def test_same_step_autoreset_gives_final_obs(tiny_ckpt):
         first_done = done if first_done is None else first_done
 
 
+def test_disabled_autoreset_dreams_on_until_a_partial_reset(tiny_ckpt):
+    env = _vec(tiny_ckpt, n=4, horizon=2, autoreset_mode=AutoresetMode.DISABLED)
+    assert env.metadata["autoreset_mode"] == AutoresetMode.DISABLED
+    bank = _bank_last_frames(tiny_ckpt)
+    env.reset(seed=4)
+    for step in range(1, 5):
+        obs, _, _, truncated, info = env.step(np.full(4, 3, dtype=np.int64))
+        assert np.all(info["episode_step"] == step)  # nobody restarted, ended or not
+        assert np.all(truncated == (step >= 2)) and "final_obs" not in info
+    mask = np.array([True, False, True, False])
+    obs_before = obs
+    obs, info = env.reset(options={"reset_mask": mask})
+    assert np.all(info["episode_step"] == np.where(mask, 0, 4))
+    assert all(_is_bank_frame(obs[row], bank) for row in (0, 2))
+    assert np.array_equal(obs[~mask], obs_before[~mask])  # the other rows are untouched
+
+
 def test_seeding_reproduces_rollouts(tiny_ckpt):
     def rollout(seed):
         env = _vec(tiny_ckpt, n=3)

@@ -2,7 +2,10 @@
 
 One tokenizer and one world model step all N envs per call (see `imagination.py`): rewards from the
 reward head, `terminated` sampled from the termination head, `truncated` at `horizon` steps. Finished rows
-are reset from real starting contexts, SAME_STEP or NEXT_STEP as declared in `metadata["autoreset_mode"]`.
+are reset from real starting contexts, SAME_STEP or NEXT_STEP as declared in `metadata["autoreset_mode"]`;
+with DISABLED nothing restarts by itself (`reset(options={"reset_mask": ...})` does) and a finished row
+keeps dreaming past its end: what a trainer that masks everything after the first end wants, since it
+saves re-encoding and re-priming the rows that end early (most of them, with an untrained end head).
 Observations are uint8 (N, 64, 64, 3): numpy by default, or torch tensors on the model's device in tensor
 mode (rewards and flags too), which is how the native actor-critic drives it without host copies.
 
@@ -60,8 +63,8 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
-        if self.autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {self.autoreset_mode}")
+        if self.autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
+            raise ValueError(f"autoreset_mode must be NEXT_STEP, SAME_STEP or DISABLED, got {self.autoreset_mode}")
         self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": ["rgb_array"]}
         self.device = torch.device(device)
         self.num_envs, self.horizon, self.tensor_mode = num_envs, horizon, tensor_mode
@@ -156,8 +159,11 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         self.steps += 1
         truncated_host = self.steps >= self.horizon
         truncated = torch.as_tensor(truncated_host, device=self.device)
-        finished_now = (terminated | truncated).cpu().numpy()
         infos: dict[str, Any] = {}
+        if self.autoreset_mode == AutoresetMode.DISABLED:  # finished rows go on dreaming, no host read
+            infos.update(self._infos())
+            return self._observations(), *self._outputs(rewards, terminated, truncated), infos
+        finished_now = (terminated | truncated).cpu().numpy()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             rows = np.flatnonzero(self._needs_reset)  # rows that ended last step: this step resets them
             if len(rows):

@@ -10,11 +10,8 @@ Heads (Linear -> ReLU -> Linear on selected positions): the Δ-token head reads 
 first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction inside the block); the
 reward head (two-hot over symlog) and the termination head (2 classes) read the action position.
 
-Masks (fixing reference quirk §9.7): a Δ-token target counts only when both its source frame t and its
-target frame t+1 are real; reward/termination targets count on every real frame (the reward at t is
-the one the action at t earned, valid even on the last real frame of a segment cut mid-episode).
-Padding is also made canonical at the input: padded frames become zeros, padded actions and the tokens
-of transitions that are not real become id 0, so padding content cannot leak into predictions.
+Masks (fixing reference quirk §9.7) and losses live in `world_model_loss.py`; `_canonical_padding` here
+makes padding canonical at the input (zero frames, action and token id 0) so it cannot leak.
 
 Incremental decoding (imagination), all under no_grad with a cache from `new_cache`:
   1. `prime(cache, frames (B,n+1), actions (B,n), tokens (B,n,K))` resets the cache and feeds
@@ -44,6 +41,7 @@ from deltasim.models.init import init_weights
 from deltasim.models.kv_cache import KVCache, RowKVCache
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
+from deltasim.models.world_model_loss import WorldModelLosses, world_model_losses
 
 FRAME_SHAPE = (3, 64, 64)
 """(channels, height, width) of an observation frame."""
@@ -57,17 +55,6 @@ class WorldModelOutput:
     logits_tokens: torch.Tensor  # (B, T, K, vocab): block t predicts z^1..z^K of transition t -> t+1
     logits_rewards: torch.Tensor  # (B, T, reward_bins)
     logits_ends: torch.Tensor  # (B, T, 2)
-
-
-@dataclass
-class WorldModelLosses:
-    """Weighted loss terms (total = latents + rewards + ends) and detached scalar metrics."""
-
-    total: torch.Tensor
-    latents: torch.Tensor
-    rewards: torch.Tensor
-    ends: torch.Tensor
-    metrics: dict[str, torch.Tensor]
 
 
 @dataclass
@@ -224,62 +211,8 @@ class WorldModel(nn.Module):
         mask: torch.Tensor,
         tokens: torch.Tensor,
     ) -> WorldModelLosses:
-        """Losses on a batch of segments.
-
-        frames (B,T,3,64,64) float in [0,1] (None without I-tokens), actions (B,T) int64, rewards (B,T)
-        float, terminated (B,T) bool, mask (B,T) bool (True on real frames), tokens (B,T-1,K) int64 from
-        the frozen tokenizer. Metrics are detached scalar tensors (no device sync).
-        """
-        b, t = actions.shape if actions.ndim == 2 else (-1, -1)
-        for name, x in (("rewards", rewards), ("terminated", terminated), ("mask", mask)):
-            if tuple(x.shape) != (b, t):
-                raise ValueError(f"WorldModel.compute_loss: {name} must be {(b, t)}, got {tuple(x.shape)}")
-        if mask.dtype != torch.bool or terminated.dtype != torch.bool:
-            raise TypeError("WorldModel.compute_loss: mask and terminated must be bool tensors")
-        if tokens.shape != (b, t - 1, self.num_tokens):
-            raise ValueError(
-                f"WorldModel.compute_loss: tokens must be {(b, t - 1, self.num_tokens)}, "
-                f"got {tuple(tokens.shape)}"
-            )
-        frames_in = frames if self.config.use_i_tokens else None
-        frames_in, actions_in, tokens_in = self._canonical_padding(frames_in, actions, tokens, mask)
-        tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
-        out = self(frames_in, actions_in, tokens_in)
-
-        valid_latents = (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
-        valid_frames = mask.float()  # (B, T)
-        logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)
-        ce_latents = F.cross_entropy(rearrange(logits_tokens, "b t k v -> b v t k"), tokens, reduction="none")
-        ce_rewards = self.reward_cross_entropy(out.logits_rewards, rewards)  # (B, T)
-        logits_ends = out.logits_ends.float()
-        ce_ends = F.cross_entropy(
-            rearrange(logits_ends, "b t c -> b c t"), terminated.long(), reduction="none"
-        )
-
-        def masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-            return (x * w).sum() / w.sum().clamp(min=1.0)
-
-        latent_ce = masked_mean(ce_latents, valid_latents)
-        reward_ce = masked_mean(ce_rewards, valid_frames)
-        end_ce = masked_mean(ce_ends, valid_frames)
-        c = self.config
-        latents, rewards_loss, ends = (
-            c.latents_weight * latent_ce,
-            c.rewards_weight * reward_ce,
-            c.ends_weight * end_ce,
-        )
-        with torch.no_grad():
-            metrics = {
-                "latent_ce": latent_ce.detach(),
-                "latent_accuracy": masked_mean((logits_tokens.argmax(-1) == tokens).float(), valid_latents),
-                "reward_ce": reward_ce.detach(),
-                "reward_mae": masked_mean(
-                    (self.expected_rewards(out.logits_rewards) - rewards).abs(), valid_frames
-                ),
-                "end_ce": end_ce.detach(),
-                "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
-            }
-        return WorldModelLosses(latents + rewards_loss + ends, latents, rewards_loss, ends, metrics)
+        """Losses on a batch of segments; see `world_model_loss.world_model_losses` (same arguments)."""
+        return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens)
 
     # ----------------------------------------------------------------- rewards
     def reward_cross_entropy(self, logits: torch.Tensor, rewards: torch.Tensor) -> torch.Tensor:

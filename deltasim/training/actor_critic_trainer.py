@@ -50,8 +50,8 @@ class ActorCriticTrainer:
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr)
         self.starts = starts
         self.tokenizer, self.world_model = tokenizer, world_model
-        # horizon + 1: no row is truncated inside a rollout; a terminated row restarts from this batch's
-        # contexts (never drawing, and counting, extra segments from the store), and is masked anyway.
+        # horizon + 1: no row is truncated inside a rollout. DISABLED: a terminated row dreams on (its steps
+        # after the first end are masked in the loss) instead of re-encoding and re-priming a new start.
         self.env = DreamVectorEnv(
             tokenizer,
             world_model,
@@ -59,7 +59,7 @@ class ActorCriticTrainer:
             num_envs=config.batch_size,
             device=self.device,
             horizon=config.horizon + 1,
-            autoreset_mode=AutoresetMode.NEXT_STEP,
+            autoreset_mode=AutoresetMode.DISABLED,
             tensor_mode=True,
             render_mode=None,
         )

@@ -1,0 +1,98 @@
+"""The world model's training losses (facts sheet 3.4) and the masks that decide which targets count.
+
+Δ-token targets count only where both the source frame t and the target frame t+1 are real; reward and
+termination targets count on every real frame (the reward at t is the one the action at t earned, valid even
+on the last real frame of a segment cut mid-episode). Padding is made canonical at the input
+(`WorldModel._canonical_padding`) so padding content cannot leak into predictions. Weighted terms:
+total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+import torch.nn.functional as F
+from einops import rearrange
+
+if TYPE_CHECKING:
+    from deltasim.models.world_model import WorldModel
+
+
+@dataclass
+class WorldModelLosses:
+    """Weighted loss terms (total = latents + rewards + ends) and detached scalar metrics."""
+
+    total: torch.Tensor
+    latents: torch.Tensor
+    rewards: torch.Tensor
+    ends: torch.Tensor
+    metrics: dict[str, torch.Tensor]
+
+
+def world_model_losses(
+    model: WorldModel,
+    frames: torch.Tensor | None,
+    actions: torch.Tensor,
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    mask: torch.Tensor,
+    tokens: torch.Tensor,
+) -> WorldModelLosses:
+    """Losses on a batch of segments.
+
+    frames (B,T,3,64,64) float in [0,1] (None without I-tokens), actions (B,T) int64, rewards (B,T)
+    float, terminated (B,T) bool, mask (B,T) bool (True on real frames), tokens (B,T-1,K) int64 from
+    the frozen tokenizer. Metrics are detached scalar tensors (no device sync).
+    """
+    b, t = actions.shape if actions.ndim == 2 else (-1, -1)
+    for name, x in (("rewards", rewards), ("terminated", terminated), ("mask", mask)):
+        if tuple(x.shape) != (b, t):
+            raise ValueError(f"world_model_losses: {name} must be {(b, t)}, got {tuple(x.shape)}")
+    if mask.dtype != torch.bool or terminated.dtype != torch.bool:
+        raise TypeError("world_model_losses: mask and terminated must be bool tensors")
+    if tokens.shape != (b, t - 1, model.num_tokens):
+        raise ValueError(
+            f"world_model_losses: tokens must be {(b, t - 1, model.num_tokens)}, "
+            f"got {tuple(tokens.shape)}"
+        )
+    frames_in = frames if model.config.use_i_tokens else None
+    frames_in, actions_in, tokens_in = model._canonical_padding(frames_in, actions, tokens, mask)
+    tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
+    out = model(frames_in, actions_in, tokens_in)
+
+    valid_latents = (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
+    valid_frames = mask.float()  # (B, T)
+    logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)
+    ce_latents = F.cross_entropy(rearrange(logits_tokens, "b t k v -> b v t k"), tokens, reduction="none")
+    ce_rewards = model.reward_cross_entropy(out.logits_rewards, rewards)  # (B, T)
+    logits_ends = out.logits_ends.float()
+    ce_ends = F.cross_entropy(
+        rearrange(logits_ends, "b t c -> b c t"), terminated.long(), reduction="none"
+    )
+
+    def masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        return (x * w).sum() / w.sum().clamp(min=1.0)
+
+    latent_ce = masked_mean(ce_latents, valid_latents)
+    reward_ce = masked_mean(ce_rewards, valid_frames)
+    end_ce = masked_mean(ce_ends, valid_frames)
+    c = model.config
+    latents, rewards_loss, ends = (
+        c.latents_weight * latent_ce,
+        c.rewards_weight * reward_ce,
+        c.ends_weight * end_ce,
+    )
+    with torch.no_grad():
+        metrics = {
+            "latent_ce": latent_ce.detach(),
+            "latent_accuracy": masked_mean((logits_tokens.argmax(-1) == tokens).float(), valid_latents),
+            "reward_ce": reward_ce.detach(),
+            "reward_mae": masked_mean(
+                (model.expected_rewards(out.logits_rewards) - rewards).abs(), valid_frames
+            ),
+            "end_ce": end_ce.detach(),
+            "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
+        }
+    return WorldModelLosses(latents + rewards_loss + ends, latents, rewards_loss, ends, metrics)
