@@ -8,8 +8,6 @@ checkpoint and the resumable run state (no pickle: SB3 policies are saved as sta
 
 from __future__ import annotations
 
-import inspect
-import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any, Protocol
@@ -17,14 +15,13 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 from einops import rearrange
-from gymnasium.vector import AutoresetMode
 from torch import nn
 
 from deltasim.config import DeltaIrisConfig
-from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.starts import StoreStarts
 from deltasim.models.actor_critic import ActorCritic, LSTMState, frames_from_uint8
 from deltasim.training.actor_critic_trainer import ActorCriticTrainer
+from deltasim.training.sb3_agent import SB3Agent, SB3Policy, sb3_algorithm  # noqa: F401  (re-exported)
 
 
 class DreamAgent(Protocol):
@@ -164,133 +161,6 @@ class NativeAgent:
 
     def load_extra(self, extra: dict[str, Any]) -> None:
         self.trainer.load_extra(extra)
-
-
-class SB3Policy:
-    """An SB3 model's `predict` as a collector policy (sampled actions unless `deterministic`)."""
-
-    def __init__(self, model, deterministic: bool = False) -> None:
-        self.model, self.deterministic = model, deterministic
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        actions, _ = self.model.predict(obs, deterministic=self.deterministic)
-        return np.asarray(actions, dtype=np.int64)
-
-
-def sb3_algorithm(name: str):
-    """`stable_baselines3.<name>` (e.g. PPO, A2C, DQN); ValueError naming the known algorithms otherwise."""
-    import stable_baselines3
-
-    algo = getattr(stable_baselines3, name, None)
-    if not (inspect.isclass(algo) and hasattr(algo, "learn")):
-        known = [
-            n
-            for n in dir(stable_baselines3)
-            if inspect.isclass(getattr(stable_baselines3, n))
-            and hasattr(getattr(stable_baselines3, n), "learn")
-        ]
-        raise ValueError(f"unknown SB3 algorithm {name!r}; stable_baselines3 has {known}")
-    return algo
-
-
-class SB3Agent:
-    """Any SB3 algorithm with `CnnPolicy`, learning in a numpy-mode `DreamVectorEnv` through `SB3VecEnv`."""
-
-    def __init__(
-        self,
-        algorithm: str,
-        config: DeltaIrisConfig,
-        tokenizer,
-        world_model,
-        starts: StoreStarts,
-        device,
-        seed: int = 0,
-        log_dir: Path | None = None,
-    ) -> None:
-        from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
-        from stable_baselines3.common.vec_env import VecMonitor
-
-        from deltasim.sb3 import SB3VecEnv
-
-        self.name = f"sb3:{algorithm}"
-        dyna, ac = config.dyna, config.actor_critic
-        self.starts = starts
-        self.steps_per_epoch = dyna.sb3_steps_per_epoch or ac.steps_per_epoch * ac.batch_size * ac.horizon
-        self.dream = DreamVectorEnv(
-            tokenizer,
-            world_model,
-            starts,
-            num_envs=dyna.sb3_num_envs,
-            device=device,
-            horizon=dyna.sb3_dream_horizon,
-            autoreset_mode=AutoresetMode.SAME_STEP,
-            render_mode=None,
-        )
-        self.venv = VecMonitor(SB3VecEnv(self.dream))
-        algo = sb3_algorithm(algorithm)
-        accepted = inspect.signature(algo.__init__).parameters
-        kwargs = {
-            "n_steps": dyna.sb3_n_steps,
-            "batch_size": dyna.sb3_batch_size,
-            "buffer_size": dyna.sb3_buffer_size,
-        }
-        kwargs = {k: v for k, v in kwargs.items() if k in accepted}
-        self.model = algo("CnnPolicy", self.venv, device=device, seed=seed, verbose=0, **kwargs)
-        outputs = [] if log_dir is None else [TensorBoardOutputFormat(str(log_dir))]
-        self.model.set_logger(Logger(None if log_dir is None else str(log_dir), outputs))
-
-    def train_in_dream(self, update_counts: bool) -> dict[str, float]:
-        """`steps_per_epoch` imagined steps of `model.learn`, dream episodes restarted from fresh real starts."""
-        self.starts.update_counts = update_counts
-        self.model._last_obs = None  # SB3 resets the env on the next learn(): starts from the current model
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # e.g. PPO's batch-size divisibility notice
-            with self.dream.cnn_layout():  # the models are frozen here: convert the CNN layout once
-                self.model.learn(self.steps_per_epoch, reset_num_timesteps=False)
-        episodes = list(self.model.ep_info_buffer or [])
-        metrics = {"timesteps": float(self.model.num_timesteps)}
-        if episodes:
-            metrics["imagined_return"] = float(np.mean([e["r"] for e in episodes]))
-            metrics["imagined_length"] = float(np.mean([e["l"] for e in episodes]))
-        return metrics
-
-    def policy(self, num_envs: int, temperature: float = 1.0, seed: int = 0) -> SB3Policy:
-        """`model.predict` on real frames (sampled, or greedy at temperature 0)."""
-        return SB3Policy(self.model, deterministic=temperature == 0)
-
-    def modules(self) -> dict[str, nn.Module]:
-        return {"sb3_policy": self.model.policy}
-
-    def state_modules(self) -> dict[str, nn.Module]:
-        return self.modules()
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        found = {}
-        for name, module in self.model.policy.named_modules():
-            optimizer = getattr(module, "optimizer", None)
-            if isinstance(optimizer, torch.optim.Optimizer):
-                found[f"sb3.{name or 'policy'}"] = optimizer
-        return found
-
-    @property
-    def steps(self) -> int:
-        """Imagined timesteps so far."""
-        return int(self.model.num_timesteps)
-
-    def state_extra(self) -> dict[str, Any]:
-        return {
-            "num_timesteps": int(self.model.num_timesteps),
-            "n_updates": int(getattr(self.model, "_n_updates", 0)),
-            "env_np_random": self.dream.np_random.bit_generator.state,
-            "env_generator": self.dream.generator.get_state().tolist(),
-        }
-
-    def load_extra(self, extra: dict[str, Any]) -> None:
-        self.model.num_timesteps = int(extra["num_timesteps"])
-        if hasattr(self.model, "_n_updates"):
-            self.model._n_updates = int(extra["n_updates"])
-        self.dream.np_random.bit_generator.state = extra["env_np_random"]
-        self.dream.generator.set_state(torch.tensor(extra["env_generator"], dtype=torch.uint8))
 
 
 def make_agent(

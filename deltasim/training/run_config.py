@@ -54,7 +54,7 @@ def check_agent_spec(spec: str) -> None:
     kind, _, algorithm = spec.partition(":")
     if kind != "sb3" or not algorithm:
         raise ValueError(f"unknown agent {spec!r}; use 'native' or 'sb3:<Algorithm>' (e.g. sb3:PPO)")
-    from deltasim.training.agents import sb3_algorithm
+    from deltasim.training.sb3_agent import sb3_algorithm
 
     sb3_algorithm(algorithm)
 
