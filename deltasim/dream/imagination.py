@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from deltasim.dream.starts import StartContexts
 from deltasim.models.cnn_inference import in_row_chunks
+from deltasim.models.sampling import sample_categorical
 from deltasim.models.world_model import WorldModel
 
 
@@ -69,11 +69,8 @@ class BlockHistory:
 
 
 def sample_logits(logits: torch.Tensor, temperature: float, generator: torch.Generator) -> torch.Tensor:
-    """Categorical sample (greedy at temperature 0): (N, C) -> (N,)."""
-    if temperature == 0:
-        return logits.argmax(-1)
-    probs = F.softmax(logits.float() / temperature, dim=-1)
-    return torch.multinomial(probs, 1, generator=generator).squeeze(1)
+    """Categorical sample (greedy at temperature 0), with no host sync: (N, C) -> (N,)."""
+    return sample_categorical(logits, generator, temperature)
 
 
 class BatchedImagination:

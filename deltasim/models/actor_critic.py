@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
 
 from deltasim.config import PRESETS, ActorCriticConfig, make_config
 from deltasim.models.conv import FrameEncoder
+from deltasim.models.sampling import sample_categorical
 from deltasim.models.two_hot import TwoHot
 
 FRAME_SHAPE = (3, 64, 64)
@@ -203,13 +203,8 @@ class ActorCritic(nn.Module):
 
 
 def sample_actions(logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-    """One action per row from Categorical(logits (B, A)) -> (B,) int64, on the logits' device."""
-    probs = F.softmax(logits.detach().float(), dim=-1)
-    if generator is not None and generator.device != probs.device:
-        return (
-            torch.multinomial(probs.to(generator.device), 1, generator=generator).squeeze(1).to(probs.device)
-        )
-    return torch.multinomial(probs, 1, generator=generator).squeeze(1)
+    """One action per row from Categorical(logits (B, A)) -> (B,) int64, on the logits' device (no host sync)."""
+    return sample_categorical(logits, generator)
 
 
 def make_target_network(online: ActorCritic) -> ActorCritic:

@@ -39,6 +39,7 @@ from deltasim.config import WorldModelConfig
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.init import init_weights
 from deltasim.models.kv_cache import KVCache, RowKVCache
+from deltasim.models.sampling import sample_categorical
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
 from deltasim.models.world_model_loss import WorldModelLosses, world_model_losses
@@ -233,8 +234,7 @@ class WorldModel(nn.Module):
         """Rewards of imagined steps: the two-hot mean (Crafter), or a sampled sign class minus 1 (Atari)."""
         if self.config.reward_head == "two_hot":
             return self.two_hot.decode(logits.float())
-        probs = F.softmax(logits.float(), dim=-1)
-        return torch.multinomial(probs, 1, generator=generator).squeeze(-1).float() - 1.0
+        return sample_categorical(logits, generator).float() - 1.0
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(
