@@ -4,11 +4,13 @@ import json
 
 import pytest
 import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from deltasim.config import make_config
 from deltasim.models.world_model import WorldModel
 from deltasim.training.dyna import DynaLoop
 from deltasim.training.run_config import TrainAgentConfig
+from deltasim.training.run_state import read_progress
 
 
 def test_atari_overlay_applies_the_protocol():
@@ -43,7 +45,24 @@ def test_tiny_breakout_loop_end_to_end(tmp_path):
                                device="cpu", progress=False)
     DynaLoop(options).run()
     report = json.loads((run_dir / "eval" / "epoch_0002.json").read_text())
-    assert "human_normalized_score" in report and report["n_episodes"] >= 1
+    assert "human_normalized_score" in report and report["n_episodes"] >= 1 and report["game"] == "Breakout"
+    assert "crafter_score_percent" not in report and "success_rates_percent" not in report
+    progress = read_progress(run_dir)
+    assert [set(row) & {"crafter_score", "human_normalized_score"} for row in progress.evals] == [
+        {"human_normalized_score"}
+    ] * 2
+    summary = (run_dir / "summary.md").read_text()
+    assert "| human-normalised score |" in summary and "Crafter" not in summary
+    # collect stats: game scores (epoch 2 ends games: 400 raw frames = 100 agent steps, 120 steps per env)
+    scalars = EventAccumulator(str(run_dir / "tensorboard"))
+    scalars.Reload()
+    tags = set(scalars.Tags()["scalars"])
+    assert not {"collect/crafter_score", "eval/crafter_score", "eval/success/collect_wood"} & tags
+    assert {"collect/return_mean", "collect/game_score_mean", "eval/human_normalized_score"} <= tags
+    (hns_event,) = [e for e in scalars.Scalars("collect/human_normalized_score") if e.step == 2]
+    game_score = progress.epoch_metrics["collect_game_score"]  # the last epoch's
+    assert game_score >= 0 and hns_event.value == pytest.approx((game_score - 1.7) / (30.5 - 1.7), rel=1e-5)
+    assert progress.epoch_metrics["collect_hns"] == pytest.approx(hns_event.value, rel=1e-5)
     saved = json.loads((run_dir / "config.json").read_text())
     assert saved["model"]["world_model"]["reward_head"] == "sign"
     assert saved["model"]["actor_critic"]["num_actions"] == 4

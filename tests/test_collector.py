@@ -11,11 +11,13 @@ import pytest
 from gymnasium.vector import SyncVectorEnv
 
 from deltasim.cli import main
-from deltasim.data.collector import Collector
+from deltasim.data.collector import AtariSummary, Collector, atari_game
 from deltasim.data.policies import EpsilonGreedy, RandomPolicy
 from deltasim.data.store import EpisodeStore
 from deltasim.envs import make_real_env, make_real_vector_env
 from deltasim.envs.crafter import NUM_ACTIONS
+from deltasim.eval import atari_score
+from deltasim.training.dyna_records import collect_stats
 
 
 @pytest.fixture
@@ -257,6 +259,11 @@ def test_atari_report_scores_games_not_crafter(tmp_path, mode):
         as_dict = report.to_dict()
         assert as_dict["summary"] == atari.to_dict() and as_dict["game_scores"] == report.game_scores
         assert report.summary is not None and np.isclose(report.summary.mean_return, atari.mean_return)
+        stats = collect_stats(report, frames_total=store.num_frames("train"))  # what the Dyna loop logs
+        assert "crafter_score" not in stats and stats["games"] == atari.n_games
+        assert stats["game_score_mean"] == atari.mean_game_score
+        assert stats["human_normalized_score"] == atari.human_normalized_score
+        assert stats["return_mean"] == atari.mean_return and stats["episodes"] == report.episodes
 
 
 def test_crafter_report_keeps_the_crafter_score(store):
@@ -266,6 +273,28 @@ def test_crafter_report_keeps_the_crafter_score(store):
     assert report.atari is None and report.game_scores == []
     assert "Crafter score" in report.format() and "human-normalised" not in report.format()
     assert report.to_dict()["summary"]["crafter_score_percent"] == report.summary.crafter_score_percent
+    stats = collect_stats(report, frames_total=60)
+    assert stats["crafter_score"] == report.summary.crafter_score_percent
+    assert not {"games", "game_score_mean", "human_normalized_score"} & set(stats)
+
+
+def test_atari_summary_lives_with_the_atari_score():
+    assert AtariSummary is atari_score.AtariSummary and atari_game is atari_score.atari_game  # re-exported
+    assert atari_game("atari:breakout") == "Breakout" and atari_game("crafter") is None
+    with pytest.raises(ValueError, match="unknown Atari 100k game"):
+        atari_game("atari:Tetris")
+    s = atari_score.summarize_atari("Pong", [-1.0, -3.0], [10, 30], [-21.0, -19.0])
+    assert (s.n_episodes, s.mean_return, s.mean_length, s.n_games, s.mean_game_score) == (2, -2.0, 20.0, 2, -20.0)
+    assert np.isclose(s.human_normalized_score, (-20.0 + 20.7) / (14.6 + 20.7))
+    no_game = atari_score.summarize_atari("Pong", [1.0], [5], [])
+    assert no_game.mean_game_score is None and no_game.human_normalized_score is None
+    assert "no game ended" in no_game.format()
+    with pytest.raises(ValueError, match="zero episodes"):
+        atari_score.summarize_atari("Pong", [], [], [])
+    with pytest.raises(ValueError, match="differ in length"):
+        atari_score.summarize_atari("Pong", [1.0], [], [])
+    with pytest.raises(ValueError, match="no random/human scores"):
+        atari_score.summarize_atari("Tetris", [1.0], [5], [])
 
 
 def test_collect_cli_atari_length_is_the_raw_frame_limit(tmp_path, capsys):

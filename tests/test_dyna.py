@@ -124,7 +124,11 @@ def test_tiny_loop_end_to_end(tmp_path):
         assert 0.0 <= report["crafter_score_percent"] <= 100.0
         assert set(report["success_rates_percent"]) == set(ACHIEVEMENTS)
         assert all(length <= dyna.env_length for length in report["lengths"])
-    assert "Crafter score" in (run_dir / "summary.md").read_text()
+    summary = (run_dir / "summary.md").read_text()
+    assert "| Crafter score % |" in summary and "Best Crafter score" in summary
+    assert "human-normalised" not in summary
+    assert all(0.0 <= row["crafter_score"] <= 100.0 for row in progress.evals)
+    assert "collect_return" in progress.epoch_metrics and "collect_game_score" not in progress.epoch_metrics
 
     ckpt = load_checkpoint(run_dir / "latest.safetensors")
     assert {"tokenizer", "world_model", "actor_critic", "start_bank"} <= ckpt.components()
@@ -166,8 +170,12 @@ def test_tiny_loop_end_to_end(tmp_path):
         "train/agent/loss_policy",
         "eval/success/collect_wood",
         "time/agent_s",
+        "collect/crafter_score",
+        "collect/return_mean",
+        "return/real_collect",
     ):
         assert tag in tags, tag
+    assert not {"collect/game_score_mean", "collect/human_normalized_score", "eval/human_normalized_score"} & tags
 
 
 def _progress_or_none(run_dir: Path):

@@ -10,12 +10,13 @@ it under the same id.
 The report is env-aware (the env is the store's `env_id`): Crafter episodes get the Crafter score and
 achievements; `atari:<Game>` episodes get mean returns and the human-normalised score of the games' scores
 (in train mode an episode is one life, so a game's score sums its episodes; see `AtariSummary`).
+`AtariSummary` and `atari_game` live in `deltasim.eval.atari_score` and are re-exported here.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium
@@ -26,59 +27,10 @@ from tqdm.auto import tqdm
 from deltasim.data.episode import Episode
 from deltasim.data.policies import Policy, reset_policy
 from deltasim.data.store import EpisodeStore
-from deltasim.eval.atari_score import ATARI_100K_GAMES, hns
+from deltasim.eval.atari_score import AtariSummary, atari_game, summarize_atari
 from deltasim.eval.crafter_score import ACHIEVEMENTS, CrafterSummary, summarize
 
-
-@dataclass
-class AtariSummary:
-    """Returns of Atari episodes and scores of Atari games. A game ends at a real game reset (game over
-    or time limit); in train mode each life is an episode, so a game's score is the sum of its episodes'
-    returns (`EpisodicLife`), and only games ended in the call are scored."""
-
-    game: str
-    n_episodes: int
-    mean_return: float
-    """Mean undiscounted episode return (per life in train mode)."""
-    mean_length: float
-    """Mean episode length in agent steps."""
-    n_games: int
-    """Games that ended during the call (their earlier lives' episodes may come from earlier calls)."""
-    mean_game_score: float | None
-    """Mean score of those games; None if no game ended."""
-    human_normalized_score: float | None
-    """HNS of `mean_game_score` (`deltasim.eval.atari_score.hns`); None if no game ended."""
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-serialisable dict."""
-        return asdict(self)
-
-    def format(self) -> str:
-        """A human-readable multi-line report."""
-        lines = [
-            f"episodes: {self.n_episodes}",
-            f"return:   {self.mean_return:.3f} (mean per episode)",
-            f"length:   {self.mean_length:.1f}",
-        ]
-        if self.mean_game_score is None:
-            lines.append(f"{self.game}: no game ended yet (no human-normalised score)")
-        else:
-            lines.append(
-                f"{self.game}: {self.n_games} games ended, mean score {self.mean_game_score:.2f}, "
-                f"human-normalised score {self.human_normalized_score:.3f}"
-            )
-        return "\n".join(lines)
-
-
-def atari_game(env_id: str) -> str | None:
-    """The Atari 100k game of an `atari:<Game>` env id (case-insensitive), or None for another env."""
-    family, _, variant = env_id.partition(":")
-    if family != "atari":
-        return None
-    by_lower = {g.lower(): g for g in ATARI_100K_GAMES}
-    if variant.lower() not in by_lower:
-        raise ValueError(f"env id {env_id!r}: unknown Atari 100k game; known: {', '.join(ATARI_100K_GAMES)}")
-    return by_lower[variant.lower()]
+__all__ = ["AtariSummary", "CollectionReport", "Collector", "atari_game"]
 
 
 @dataclass
@@ -180,20 +132,6 @@ class _Running:
         )
 
 
-def _atari_summary(game: str, report: CollectionReport) -> AtariSummary:
-    scores = report.game_scores
-    mean_score = float(np.mean(scores)) if scores else None
-    return AtariSummary(
-        game=game,
-        n_episodes=report.episodes,
-        mean_return=float(np.mean(report.returns)),
-        mean_length=float(np.mean(report.lengths)),
-        n_games=len(scores),
-        mean_game_score=mean_score,
-        human_normalized_score=None if mean_score is None else float(hns(game, mean_score)),
-    )
-
-
 def _achievements(vector: np.ndarray) -> dict[str, int]:
     return {name: int(count) for name, count in zip(ACHIEVEMENTS, vector, strict=True)}
 
@@ -272,7 +210,7 @@ class Collector:
         if report.episodes:
             report.summary = summarize(report.returns, report.lengths, report.achievements)
             if self._game is not None:
-                report.atari = _atari_summary(self._game, report)
+                report.atari = summarize_atari(self._game, report.returns, report.lengths, report.game_scores)
         return report
 
     def _write_in_progress(self) -> list[int]:

@@ -14,12 +14,16 @@ over the flattened runs x games matrix: `int(0.25 * n)` values cut from each end
 are computed over per-run scores (IRIS's 5 runs per game give its published IQM 0.501, checked in the
 tests); one averaged score per game gives a different IQM (0.543 for IRIS's Table 1), so compare
 IQMs only at equal numbers of runs.
+
+`AtariSummary` (built by `summarize_atari`) is the Atari counterpart of `deltasim.eval.crafter_score`'s
+`CrafterSummary`: mean episode returns and lengths plus the mean score and HNS of the games that ended.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -54,6 +58,17 @@ def _game(game: str) -> str:
             f"no random/human scores for game {game!r}; known games: {', '.join(ATARI_100K_GAMES)}"
         )
     return game
+
+
+def atari_game(env_id: str) -> str | None:
+    """The Atari 100k game of an `atari:<Game>` env id (case-insensitive), or None for another env."""
+    family, _, variant = env_id.partition(":")
+    if family != "atari":
+        return None
+    by_lower = {g.lower(): g for g in ATARI_100K_GAMES}
+    if variant.lower() not in by_lower:
+        raise ValueError(f"env id {env_id!r}: unknown Atari 100k game; known: {', '.join(ATARI_100K_GAMES)}")
+    return by_lower[variant.lower()]
 
 
 def hns(game: str, score: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
@@ -125,4 +140,65 @@ def aggregate_hns(
         num_games=len(games),
         num_runs=int(matrix.shape[0]),
         per_game={g: float(v) for g, v in zip(games, per_game, strict=True)},
+    )
+
+
+@dataclass
+class AtariSummary:
+    """Returns of Atari episodes and scores of Atari games. A game ends at a real game reset (game over
+    or time limit); in train mode each life is an episode, so a game's score is the sum of its episodes'
+    returns (`EpisodicLife`), and only games ended in the call are scored."""
+
+    game: str
+    n_episodes: int
+    mean_return: float
+    """Mean undiscounted episode return (per life in train mode)."""
+    mean_length: float
+    """Mean episode length in agent steps."""
+    n_games: int
+    """Games that ended during the call (their earlier lives' episodes may come from earlier calls)."""
+    mean_game_score: float | None
+    """Mean score of those games; None if no game ended."""
+    human_normalized_score: float | None
+    """HNS of `mean_game_score` (`hns`); None if no game ended."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict."""
+        return asdict(self)
+
+    def format(self) -> str:
+        """A human-readable multi-line report."""
+        lines = [
+            f"episodes: {self.n_episodes}",
+            f"return:   {self.mean_return:.3f} (mean per episode)",
+            f"length:   {self.mean_length:.1f}",
+        ]
+        if self.mean_game_score is None:
+            lines.append(f"{self.game}: no game ended yet (no human-normalised score)")
+        else:
+            lines.append(
+                f"{self.game}: {self.n_games} games ended, mean score {self.mean_game_score:.2f}, "
+                f"human-normalised score {self.human_normalized_score:.3f}"
+            )
+        return "\n".join(lines)
+
+
+def summarize_atari(
+    game: str, returns: Sequence[float], lengths: Sequence[int], game_scores: Sequence[float]
+) -> AtariSummary:
+    """Summarise Atari episodes (their returns and lengths) and the games that ended (their scores)."""
+    game = _game(game)
+    if len(returns) != len(lengths):
+        raise ValueError(f"returns and lengths differ in length: {len(returns)}, {len(lengths)}")
+    if not returns:
+        raise ValueError("cannot summarise zero episodes")
+    mean_score = float(np.mean(game_scores)) if len(game_scores) else None
+    return AtariSummary(
+        game=game,
+        n_episodes=len(returns),
+        mean_return=float(np.mean(returns)),
+        mean_length=float(np.mean(lengths)),
+        n_games=len(game_scores),
+        mean_game_score=mean_score,
+        human_normalized_score=None if mean_score is None else float(hns(game, mean_score)),
     )

@@ -27,10 +27,9 @@ from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
-from deltasim.eval.atari_score import hns
 from deltasim.eval.real_eval import evaluate_policy
 from deltasim.models.build import build_components
-from deltasim.training import run_report
+from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
 from deltasim.training.optim import resolve_device
@@ -184,23 +183,8 @@ class DynaLoop:
                 arm(*self.collector.recent_frames(self.config.actor_critic.burn_in))
             policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=self._seed(3, epoch))
         report = self.collector.collect(policy, num_steps=remaining, progress=self.options.progress)
-        stats = {
-            "steps": report.steps,
-            "episodes": report.episodes,
-            "steps_per_s": report.steps_per_second,
-            "frames_total": self.store.num_frames("train"),
-        }
-        if report.summary is not None:
-            s = report.summary
-            stats.update(
-                return_mean=s.mean_return, length_mean=s.mean_length, crafter_score=s.crafter_score_percent
-            )
-            self.writer.add_scalar("return/real_collect", s.mean_return, epoch)
-            self.writer.add_scalar(
-                "return/real_collect_reward_per_step", s.mean_return / s.mean_length, epoch
-            )
-            self.progress.epoch_metrics["collect_return"] = s.mean_return
-        run_report.log_scalars(self.writer, "collect", stats, epoch)
+        headline = dyna_records.log_collect(self.writer, report, self.store.num_frames("train"), epoch)
+        self.progress.epoch_metrics.update(headline)
 
     def _train_component(self, epoch: int, name: str, trainer, start_epoch: int) -> None:
         if epoch < start_epoch:
@@ -248,24 +232,12 @@ class DynaLoop:
             vectorization_mode=dyna.vectorization,
             **self.test_env_kwargs,
         )
-        frames = self.store.num_frames("train")
-        run_report.log_evaluation(self.writer, evaluation, epoch)
-        report = {"epoch": epoch, "frames": frames, "agent": self.agent.name, **evaluation.to_dict()}
-        family, _, game = self.config.env_id.partition(":")
-        if family == "atari":
-            report["human_normalized_score"] = float(hns(game, evaluation.summary.mean_return))
-        run_report.write_json(run_report.eval_path(self.run_dir, epoch), report)
-        s = evaluation.summary
-        self.progress.evals.append(
-            {
-                "epoch": epoch,
-                "frames": frames,
-                "return": s.mean_return,
-                "length": s.mean_length,
-                "crafter_score": s.crafter_score_percent,
-                "imagined_return": self.progress.epoch_metrics.get("imagined_return"),
-            }
-        )
+        frames, env_id = self.store.num_frames("train"), self.config.env_id
+        run_report.log_evaluation(self.writer, evaluation, epoch, env_id)
+        record = dyna_records.eval_record(env_id, evaluation, epoch, frames, self.agent.name)
+        run_report.write_json(run_report.eval_path(self.run_dir, epoch), record)
+        imagined = self.progress.epoch_metrics.get("imagined_return")
+        self.progress.evals.append(dyna_records.eval_row(env_id, evaluation, epoch, frames, imagined))
         self._write_summary()
 
     def _checkpoint(self, epoch: int) -> None:
@@ -299,7 +271,7 @@ class DynaLoop:
             "epochs planned": self.config.dyna.epochs,
             "real frames collected": self.store.num_frames("train"),
         }
-        run_report.write_summary(self.run_dir, self.progress, header)
+        run_report.write_summary(self.run_dir, self.progress, header, self.config.env_id)
 
 
 def train_agent(options: TrainAgentConfig, config: DeltaIrisConfig | None = None) -> Path:

@@ -11,6 +11,7 @@ from typing import Any
 
 from torch.utils.tensorboard import SummaryWriter
 
+from deltasim.eval.atari_score import atari_game, hns
 from deltasim.eval.real_eval import RealEvaluation
 from deltasim.training.run_state import PHASES, RunProgress
 
@@ -22,16 +23,24 @@ def log_scalars(writer: SummaryWriter, prefix: str, values: Mapping[str, float],
             writer.add_scalar(f"{prefix}/{key}", float(value), step)
 
 
-def log_evaluation(writer: SummaryWriter, evaluation: RealEvaluation, step: int) -> None:
-    """Return, length, Crafter score and per-achievement success rates under `eval/`."""
+def log_evaluation(
+    writer: SummaryWriter, evaluation: RealEvaluation, step: int, env_id: str = "crafter"
+) -> None:
+    """Return and length under `eval/` and `return/`; then Crafter's score and per-achievement success rates,
+    or for `atari:<Game>` the human-normalised score of the mean return (an eval episode is a full game)."""
     s = evaluation.summary
     writer.add_scalar("eval/return", s.mean_return, step)
     writer.add_scalar("eval/length", s.mean_length, step)
-    writer.add_scalar("eval/crafter_score", s.crafter_score_percent, step)
+    game = atari_game(env_id)
+    if game is None:
+        writer.add_scalar("eval/crafter_score", s.crafter_score_percent, step)
+    else:
+        writer.add_scalar("eval/human_normalized_score", float(hns(game, s.mean_return)), step)
     writer.add_scalar("return/real_eval", s.mean_return, step)
     writer.add_scalar("return/real_eval_reward_per_step", s.mean_return / max(s.mean_length, 1e-9), step)
-    for name, rate in s.success_rates_percent.items():
-        writer.add_scalar(f"eval/success/{name}", rate, step)
+    if game is None:
+        for name, rate in s.success_rates_percent.items():
+            writer.add_scalar(f"eval/success/{name}", rate, step)
 
 
 def write_json(path: Path, data: Any) -> Path:
@@ -52,8 +61,20 @@ def _fmt(value: Any, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def write_summary(run_dir: Path, progress: RunProgress, header: Mapping[str, Any]) -> Path:
-    """A short markdown summary: run settings, progress, one row per evaluation, last epoch's phase times."""
+_SCORES = {
+    "crafter_score": ("Crafter score %", "Crafter score", ".2f", " %"),
+    "human_normalized_score": ("human-normalised score", "human-normalised score", ".3f", ""),
+}
+"""Eval-row score key -> (column title, name in the best-score line, format, unit)."""
+
+
+def write_summary(
+    run_dir: Path, progress: RunProgress, header: Mapping[str, Any], env_id: str = "crafter"
+) -> Path:
+    """A short markdown summary: run settings, progress, one row per evaluation, last epoch's phase times.
+    The score column is the Crafter score, or the human-normalised score for `atari:<Game>`."""
+    score = "crafter_score" if atari_game(env_id) is None else "human_normalized_score"
+    column, name, spec, unit = _SCORES[score]
     lines = [f"# Dyna run `{run_dir.name}`", ""]
     lines += [f"- {key}: {value}" for key, value in header.items()]
     lines += [
@@ -63,19 +84,19 @@ def write_summary(run_dir: Path, progress: RunProgress, header: Mapping[str, Any
         "",
         "## Evaluations in the real env",
         "",
-        "| epoch | real frames | return | length | Crafter score % | imagined return |",
+        f"| epoch | real frames | return | length | {column} | imagined return |",
         "|---:|---:|---:|---:|---:|---:|",
     ]
     for row in progress.evals:
         lines.append(
             f"| {row['epoch']} | {row['frames']} | {row['return']:.2f} | {row['length']:.0f} | "
-            f"{row['crafter_score']:.2f} | {_fmt(row.get('imagined_return'), '.3f')} |"
+            f"{row[score]:{spec}} | {_fmt(row.get('imagined_return'), '.3f')} |"
         )
     if not progress.evals:
         lines.append("| - | - | - | - | - | - |")
     if progress.evals:
-        best = max(progress.evals, key=lambda r: r["crafter_score"])
-        lines += ["", f"Best Crafter score {best['crafter_score']:.2f} % at epoch {best['epoch']}."]
+        best = max(progress.evals, key=lambda r: r[score])
+        lines += ["", f"Best {name} {best[score]:{spec}}{unit} at epoch {best['epoch']}."]
     lines += ["", "## Phase times of the latest epoch (s)", ""]
     lines += [f"- {p}: {progress.phase_seconds[p]:.1f}" for p in PHASES if p in progress.phase_seconds]
     lines += [

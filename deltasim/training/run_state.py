@@ -45,7 +45,7 @@ class RunProgress:
     phase_seconds: dict[str, float] = field(default_factory=dict)
     """Seconds of each finished phase of the current (or last) epoch."""
     evals: list[dict[str, Any]] = field(default_factory=list)
-    """One row per evaluation: epoch, frames, return, length, Crafter score."""
+    """One row per evaluation: epoch, frames, return, length, Crafter score or, for Atari, the human-normalised score."""
     epoch_metrics: dict[str, float] = field(default_factory=dict)
     """Headline numbers of the current (or last) epoch, e.g. the collected and imagined returns."""
 
