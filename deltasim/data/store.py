@@ -10,7 +10,8 @@ complete flag and achievements. Writes go to a temporary file in the same folder
 over the target, so a killed process never leaves a half-written episode (see `deltasim.data.atomic_files`).
 Only headers are read when a store is opened (see `deltasim.data.store_index`); frames are memory-mapped on
 demand (a small LRU of open maps), so RAM does not grow with the store. Ids are never reused: new ids start
-above every id on disk and above the marker's `next_id`, which `EpisodeStore.clear` raises before it deletes.
+above every id on disk and above the marker's `next_id`, which `EpisodeStore.clear` raises before it deletes
+(the marker file is handled by `deltasim.data.store_marker`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from deltasim.data import store_marker
 from deltasim.data.atomic_files import atomic_write, fsync_dir
 from deltasim.data.episode import (
     ARRAY_FIELDS,
@@ -31,16 +33,10 @@ from deltasim.data.episode import (
     parse_header,
 )
 from deltasim.data.store_index import SUFFIX, EpisodeInfo, StoreIndex, scan_split
+from deltasim.data.store_marker import MARKER, STORE_FORMAT, STORE_VERSION, StoreError  # noqa: F401
 
-STORE_FORMAT = "deltasim-episode-store"
-STORE_VERSION = 1
-MARKER = "deltasim-store.json"
 SPLITS = ("train", "test")
 _MAX_OPEN_MAPS = 32
-
-
-class StoreError(Exception):
-    """A problem with an episode store or one of its files; the message names the path and the problem."""
 
 
 def check_split(split: str) -> str:
@@ -97,21 +93,13 @@ class EpisodeStore:
                     f"{root} holds frames of shape {store.frame_shape}, not {tuple(frame_shape)}"
                 )
             return store
-        frame_shape = (64, 64, 3) if frame_shape is None else tuple(int(s) for s in frame_shape)
-        if len(frame_shape) != 3 or min(frame_shape) < 1:
-            raise ValueError(f"frame_shape must be (H, W, C) with positive sizes, got {frame_shape}")
+        marker = store_marker.new_marker(env_id, frame_shape)  # ValueError for a bad frame_shape
         if root.exists() and (not root.is_dir() or any(root.iterdir())):
             raise StoreError(f"{root} exists and is not an empty folder; refusing to turn it into a store")
-        marker = {
-            "format": STORE_FORMAT,
-            "version": STORE_VERSION,
-            "env_id": env_id,
-            "frame_shape": list(frame_shape),
-        }
         root.mkdir(parents=True, exist_ok=True)
         for split in SPLITS:
             (root / split).mkdir(exist_ok=True)
-        atomic_write(root / MARKER, [json.dumps(marker, indent=2).encode()])
+        store_marker.write_marker(root, marker)
         return cls(root, marker)
 
     @classmethod
@@ -122,7 +110,7 @@ class EpisodeStore:
             raise StoreError(
                 f"{root} does not exist or is not a folder, so it is not a deltasim episode store"
             )
-        return cls(root, _read_marker(root))
+        return cls(root, store_marker.read_marker(root))
 
     def path_for(self, episode_id: int, split: str) -> Path:
         """File path of an episode id in a split."""
@@ -134,7 +122,7 @@ class EpisodeStore:
         Needed only to see files written by another process; `put` updates the index itself.
         With `clean`, leftover temp files of dead writers are deleted.
         """
-        self._index.next_id = max(self._index.next_id, int(_read_marker(self.root).get("next_id", 0)))
+        self._index.next_id = max(self._index.next_id, store_marker.next_id(self.root))
         changed = self._index.scan(clean)
         for episode_id in changed:
             self._maps.pop(episode_id, None)
@@ -205,8 +193,9 @@ class EpisodeStore:
         split_dir = self.root / split
         folders = scan_split(split_dir, clean_temps=True)
         files = [(episode_id, Path(entry.path)) for _, found in folders for episode_id, entry in found]
-        if files:
-            self._raise_next_id(max(episode_id for episode_id, _ in files) + 1)
+        if files:  # no id below the highest deleted one is allocated again, by this or any later process
+            self._index.next_id = max(self._index.next_id, max(episode_id for episode_id, _ in files) + 1)
+            store_marker.raise_next_id(self.root, self._index.next_id)
         for episode_id in {episode_id for episode_id, _ in files} | set(self.ids(split)):
             self._maps.pop(episode_id, None)  # close the memory maps before their files go
         removed = 0
@@ -230,14 +219,6 @@ class EpisodeStore:
         self._index.drop_split(split)
         self.generation += 1
         return removed
-
-    def _raise_next_id(self, next_id: int) -> None:
-        """Make sure no id below `next_id` is allocated again, by this or any later process (atomic)."""
-        self._index.next_id = max(self._index.next_id, next_id)
-        marker = _read_marker(self.root)
-        if int(marker.get("next_id", 0)) < self._index.next_id:
-            marker["next_id"] = self._index.next_id
-            atomic_write(self.root / MARKER, [json.dumps(marker, indent=2).encode()])
 
     def ids(self, split: str = "train", complete_only: bool = False) -> list[int]:
         """Sorted ids of the readable episodes of a split."""
@@ -329,20 +310,3 @@ class EpisodeStore:
             f"EpisodeStore({str(self.root)!r}, env_id={self.env_id!r}, train={self.num_episodes('train')} eps/"
             f"{self.num_frames('train')} frames, test={self.num_episodes('test')} eps)"
         )
-
-
-def _read_marker(root: Path) -> dict:
-    """The validated marker of the store at `root`; StoreError if it is missing, unreadable or foreign."""
-    marker_path = root / MARKER
-    if not marker_path.is_file():
-        raise StoreError(f"{root} is not a deltasim episode store (no {MARKER})")
-    try:
-        marker = json.loads(marker_path.read_text())
-        ok = isinstance(marker, dict) and marker.get("format") == STORE_FORMAT and "env_id" in marker
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise StoreError(f"{marker_path} is unreadable or not JSON ({e})") from None
-    if not ok:
-        raise StoreError(f"{marker_path} is not a deltasim episode store marker: {marker!r}")
-    if int(marker.get("version", 0)) > STORE_VERSION:
-        raise StoreError(f"{marker_path} has store version {marker['version']}, newer than {STORE_VERSION}")
-    return marker

@@ -8,22 +8,13 @@ so a context must always start at a block boundary.
 
 Heads (Linear -> ReLU -> Linear on selected positions): the Δ-token head reads the action and the
 first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction inside the block); the
-reward head (two-hot over symlog) and the termination head (2 classes) read the action position.
+reward head (two-hot over symlog, or 3 sign classes) and the termination head (2 classes) read the
+action position.
 
-Masks (fixing reference quirk §9.7) and losses live in `world_model_loss.py`; `_canonical_padding` here
-makes padding canonical at the input (zero frames, action and token id 0) so it cannot leak.
-
-Incremental decoding (imagination), all under no_grad with a cache from `new_cache`:
-  1. `prime(cache, frames (B,n+1), actions (B,n), tokens (B,n,K))` resets the cache and feeds
-     [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass (n * tokens_per_block + 1 tokens).
-  2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
-  3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
-  4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
-     [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls
-     (`prime(..., open_block=True)` leaves a primed cache in that same state).
-  Each step adds `tokens_per_block` tokens; when `cache.tokens_left` is too small, re-prime with the
-  most recent blocks (`prime` with their frames, or their cached I-token embeddings via
-  `frame_embeddings`) — keeping a suffix of the cache in place is invalid with absolute positions.
+Training losses and their masks live in `world_model_loss.py` (`_canonical_padding` here makes padding
+canonical at the input), the reward-head readouts in `reward_readout.py` and the incremental decoding
+(imagination: `prime`, `step_action`, `step_token` over a cache from `new_cache`) in
+`world_model_decoding.py`; the methods of the same names here delegate to them.
 """
 
 from __future__ import annotations
@@ -31,17 +22,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
 
 from deltasim.config import WorldModelConfig
+from deltasim.models import reward_readout
+from deltasim.models import world_model_decoding as decoding
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.init import init_weights
 from deltasim.models.kv_cache import KVCache, RowKVCache
-from deltasim.models.sampling import sample_categorical
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
+from deltasim.models.world_model_decoding import ActionStepOutput as ActionStepOutput
 from deltasim.models.world_model_loss import WorldModelLosses, world_model_losses
 
 FRAME_SHAPE = (3, 64, 64)
@@ -56,16 +48,6 @@ class WorldModelOutput:
     logits_tokens: torch.Tensor  # (B, T, K, vocab): block t predicts z^1..z^K of transition t -> t+1
     logits_rewards: torch.Tensor  # (B, T, reward_bins)
     logits_ends: torch.Tensor  # (B, T, 2)
-
-
-@dataclass
-class ActionStepOutput:
-    """What the action position predicts during imagination."""
-
-    hidden: torch.Tensor  # (B, E) transformer output at the action position
-    logits_rewards: torch.Tensor  # (B, reward_bins)
-    logits_ends: torch.Tensor  # (B, 2)
-    logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
 
 
 def make_head(embed_dim: int, out_dim: int) -> nn.Sequential:
@@ -99,7 +81,7 @@ class WorldModel(nn.Module):
         self.position_embedding = nn.Embedding(self.max_tokens, e)
         self.transformer = Transformer(config.transformer)
         self.head_tokens = make_head(e, config.vocab_size)
-        self.head_rewards = make_head(e, config.reward_bins if config.reward_head == "two_hot" else 3)
+        self.head_rewards = make_head(e, reward_readout.reward_head_size(config))
         self.head_ends = make_head(e, 2)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
@@ -215,26 +197,18 @@ class WorldModel(nn.Module):
         """Losses on a batch of segments; see `world_model_loss.world_model_losses` (same arguments)."""
         return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens)
 
-    # ----------------------------------------------------------------- rewards
+    # ----------------------------------------------------------------- rewards (see reward_readout.py)
     def reward_cross_entropy(self, logits: torch.Tensor, rewards: torch.Tensor) -> torch.Tensor:
-        """Per-position CE of the reward head: two-hot soft targets, or the class sign(r) + 1: (...)."""
-        if self.config.reward_head == "two_hot":
-            return self.two_hot.cross_entropy(logits, rewards.float())
-        classes = (torch.sign(rewards) + 1).long()
-        return F.cross_entropy(rearrange(logits.float(), "... c -> (...) c"), classes.flatten(),
-                               reduction="none").reshape(rewards.shape)
+        """Per-position CE of the reward head: logits (..., C), rewards (...) -> (...)."""
+        return reward_readout.reward_cross_entropy(self.config, self.two_hot, logits, rewards)
 
     def expected_rewards(self, logits: torch.Tensor) -> torch.Tensor:
-        """The mean reward under the head: symexp of the two-hot mean, or E[class] - 1 for sign: (...)."""
-        if self.config.reward_head == "two_hot":
-            return self.two_hot.decode(logits.float())
-        return (F.softmax(logits.float(), dim=-1) * torch.tensor([-1.0, 0.0, 1.0], device=logits.device)).sum(-1)
+        """The mean reward under the reward head: logits (..., C) -> (...)."""
+        return reward_readout.expected_rewards(self.config, self.two_hot, logits)
 
     def imagined_rewards(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Rewards of imagined steps: the two-hot mean (Crafter), or a sampled sign class minus 1 (Atari)."""
-        if self.config.reward_head == "two_hot":
-            return self.two_hot.decode(logits.float())
-        return sample_categorical(logits, generator).float() - 1.0
+        """Rewards of imagined steps (the two-hot mean, or a sampled sign class - 1): (..., C) -> (...)."""
+        return reward_readout.imagined_rewards(self.config, self.two_hot, logits, generator)
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(
@@ -260,35 +234,9 @@ class WorldModel(nn.Module):
         frame_embeddings: torch.Tensor | None = None,
         open_block: bool = False,
     ) -> torch.Tensor:
-        """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
-
-        frames (B, n+1, 3, 64, 64) or precomputed I-tokens `frame_embeddings` (B, n+1, E) (neither
-        without I-tokens), actions (B, n), tokens (B, n, K). An optional mask (B, n+1) of real frames
-        makes padding canonical exactly as in training. `open_block=True` (n >= 1) stops before z^K_n and
-        I_n: the cache ends where a step's K-1 `step_token` calls leave it, and the next `step_action`
-        feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step.
-        Returns the hidden states (B, L, E).
-        """
-        cache.reset()
-        n = actions.shape[1] if actions.ndim == 2 else -1
-        self._check_blocks(actions, tokens, n)
-        if open_block and n < 1:
-            raise ValueError("WorldModel.prime: open_block needs at least one block (n >= 1)")
-        if mask is not None:
-            if tuple(mask.shape) != (actions.shape[0], n + 1) or mask.dtype != torch.bool:
-                raise ValueError(f"WorldModel.prime: mask must be bool (B, {n + 1}), got {tuple(mask.shape)}")
-            if frame_embeddings is not None:
-                raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
-            frames, actions, tokens = self._canonical_padding(frames, actions, tokens, mask)
-        frame_emb = self._frame_embeddings(frames, frame_embeddings, n + 1)
-        embeddings = self._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens)
-        if open_block:
-            embeddings = embeddings[:, :-1]  # hold back z^K_n (and I_n, never appended)
-        elif frame_emb is not None:
-            embeddings = torch.cat([embeddings, frame_emb[:, n:]], dim=1)  # trailing I_n
-        if embeddings.shape[1] == 0:
-            return embeddings
-        return self.forward_embeddings(embeddings, cache)
+        """Reset `cache` and feed [I_0, a_0, z_1, ..., I_n] (or stop before z^K_n with `open_block`):
+        hidden states (B, L, E); see `world_model_decoding.prime` (same arguments)."""
+        return decoding.prime(self, cache, frames, actions, tokens, mask, frame_embeddings, open_block)
 
     @torch.no_grad()
     def step_action(
@@ -299,48 +247,11 @@ class WorldModel(nn.Module):
         last_tokens: torch.Tensor | None = None,
         frame_embeddings: torch.Tensor | None = None,
     ) -> ActionStepOutput:
-        """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads.
-
-        What must come before the action depends on where the cache stands: right after `prime` (or an
-        I-token) nothing; after the previous step's K-1 `step_token` calls, `last_tokens` (its sampled
-        z^K) and the new frame (`frames` (B,3,64,64) or `frame_embeddings` (B,E)); on an empty cache
-        the frame alone.
-        """
-        pos, off, tpb = cache.length % self.tokens_per_block, self.action_offset, self.tokens_per_block
-        need_last = pos == tpb - 1 and pos != off
-        need_frame = self.config.use_i_tokens and pos != off
-        if pos not in (off, tpb - 1, 0):
-            raise ValueError(f"WorldModel.step_action: the cache is mid-block (position {pos} of {tpb})")
-        has_frame = frames is not None or frame_embeddings is not None
-        if need_last != (last_tokens is not None) or need_frame != has_frame:
-            raise ValueError(
-                f"WorldModel.step_action: at block position {pos} the cache needs "
-                f"last_tokens={'yes' if need_last else 'no'} and a frame={'yes' if need_frame else 'no'}"
-            )
-        parts = []
-        if need_last:
-            parts.append(self.token_embedding(last_tokens))  # (B, E)
-        if need_frame:
-            parts.append(self.embed_frame(frames) if frame_embeddings is None else frame_embeddings)
-        parts.append(self.action_embedding(actions))
-        hidden = self.forward_embeddings(torch.stack(parts, dim=1), cache)[:, -1]  # (B, E)
-        return ActionStepOutput(
-            hidden=hidden,
-            logits_rewards=self.head_rewards(hidden),
-            logits_ends=self.head_ends(hidden),
-            logits_token=self.head_tokens(hidden),
-        )
+        """Feed [z^K?, I-token?, a] (B,) and read the action position's heads; see
+        `world_model_decoding.step_action` (same arguments)."""
+        return decoding.step_action(self, cache, actions, frames, last_tokens, frame_embeddings)
 
     @torch.no_grad()
     def step_token(self, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:
         """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab)."""
-        pos = cache.length % self.tokens_per_block
-        k = pos - self.action_offset  # index k of the Δ-token z^k being fed
-        if not 1 <= k < self.num_tokens:
-            raise ValueError(
-                f"WorldModel.step_token: the cache is at block position {pos} of {self.tokens_per_block}; "
-                f"step_token feeds Δ-tokens z^1..z^{self.num_tokens - 1} after step_action (z^K goes to the "
-                "next step_action as last_tokens)"
-            )
-        hidden = self.forward_embeddings(self.token_embedding(tokens).unsqueeze(1), cache)  # (B, 1, E)
-        return self.head_tokens(hidden[:, 0])
+        return decoding.step_token(self, cache, tokens)

@@ -1,0 +1,137 @@
+"""Incremental decoding with the world model over a KV cache (imagination), all under no_grad.
+
+With a cache from `WorldModel.new_cache` (or `new_row_cache`):
+  1. `prime(cache, frames (B,n+1), actions (B,n), tokens (B,n,K))` resets the cache and feeds
+     [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass (n * tokens_per_block + 1 tokens).
+  2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
+  3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
+  4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
+     [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls
+     (`prime(..., open_block=True)` leaves a primed cache in that same state).
+Each step adds `tokens_per_block` tokens; when `cache.tokens_left` is too small, re-prime with the most
+recent blocks (`prime` with their frames, or their cached I-token embeddings via `frame_embeddings`) —
+keeping a suffix of the cache in place is invalid with absolute positions.
+
+The functions take the model first; `WorldModel.prime` / `step_action` / `step_token` delegate here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+
+from deltasim.models.kv_cache import KVCache
+
+if TYPE_CHECKING:
+    from deltasim.models.world_model import WorldModel
+
+
+@dataclass
+class ActionStepOutput:
+    """What the action position predicts during imagination."""
+
+    hidden: torch.Tensor  # (B, E) transformer output at the action position
+    logits_rewards: torch.Tensor  # (B, reward_bins)
+    logits_ends: torch.Tensor  # (B, 2)
+    logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
+
+
+@torch.no_grad()
+def prime(
+    model: WorldModel,
+    cache: KVCache,
+    frames: torch.Tensor | None,
+    actions: torch.Tensor,
+    tokens: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    frame_embeddings: torch.Tensor | None = None,
+    open_block: bool = False,
+) -> torch.Tensor:
+    """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
+
+    frames (B, n+1, 3, 64, 64) or precomputed I-tokens `frame_embeddings` (B, n+1, E) (neither
+    without I-tokens), actions (B, n), tokens (B, n, K). An optional mask (B, n+1) of real frames
+    makes padding canonical exactly as in training. `open_block=True` (n >= 1) stops before z^K_n and
+    I_n: the cache ends where a step's K-1 `step_token` calls leave it, and the next `step_action`
+    feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step.
+    Returns the hidden states (B, L, E).
+    """
+    cache.reset()
+    n = actions.shape[1] if actions.ndim == 2 else -1
+    model._check_blocks(actions, tokens, n)
+    if open_block and n < 1:
+        raise ValueError("WorldModel.prime: open_block needs at least one block (n >= 1)")
+    if mask is not None:
+        if tuple(mask.shape) != (actions.shape[0], n + 1) or mask.dtype != torch.bool:
+            raise ValueError(f"WorldModel.prime: mask must be bool (B, {n + 1}), got {tuple(mask.shape)}")
+        if frame_embeddings is not None:
+            raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
+        frames, actions, tokens = model._canonical_padding(frames, actions, tokens, mask)
+    frame_emb = model._frame_embeddings(frames, frame_embeddings, n + 1)  # (B, n+1, E) | None
+    embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens)
+    if open_block:
+        embeddings = embeddings[:, :-1]  # hold back z^K_n (and I_n, never appended)
+    elif frame_emb is not None:
+        embeddings = torch.cat([embeddings, frame_emb[:, n:]], dim=1)  # trailing I_n
+    if embeddings.shape[1] == 0:
+        return embeddings
+    return model.forward_embeddings(embeddings, cache)
+
+
+@torch.no_grad()
+def step_action(
+    model: WorldModel,
+    cache: KVCache,
+    actions: torch.Tensor,
+    frames: torch.Tensor | None = None,
+    last_tokens: torch.Tensor | None = None,
+    frame_embeddings: torch.Tensor | None = None,
+) -> ActionStepOutput:
+    """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads.
+
+    What must come before the action depends on where the cache stands: right after `prime` (or an
+    I-token) nothing; after the previous step's K-1 `step_token` calls, `last_tokens` (its sampled
+    z^K) and the new frame (`frames` (B,3,64,64) or `frame_embeddings` (B,E)); on an empty cache
+    the frame alone.
+    """
+    pos, off, tpb = cache.length % model.tokens_per_block, model.action_offset, model.tokens_per_block
+    need_last = pos == tpb - 1 and pos != off
+    need_frame = model.config.use_i_tokens and pos != off
+    if pos not in (off, tpb - 1, 0):
+        raise ValueError(f"WorldModel.step_action: the cache is mid-block (position {pos} of {tpb})")
+    has_frame = frames is not None or frame_embeddings is not None
+    if need_last != (last_tokens is not None) or need_frame != has_frame:
+        raise ValueError(
+            f"WorldModel.step_action: at block position {pos} the cache needs "
+            f"last_tokens={'yes' if need_last else 'no'} and a frame={'yes' if need_frame else 'no'}"
+        )
+    parts = []
+    if need_last:
+        parts.append(model.token_embedding(last_tokens))  # (B, E)
+    if need_frame:
+        parts.append(model.embed_frame(frames) if frame_embeddings is None else frame_embeddings)
+    parts.append(model.action_embedding(actions))
+    hidden = model.forward_embeddings(torch.stack(parts, dim=1), cache)[:, -1]  # (B, E)
+    return ActionStepOutput(
+        hidden=hidden,
+        logits_rewards=model.head_rewards(hidden),
+        logits_ends=model.head_ends(hidden),
+        logits_token=model.head_tokens(hidden),
+    )
+
+
+@torch.no_grad()
+def step_token(model: WorldModel, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:
+    """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab)."""
+    pos = cache.length % model.tokens_per_block
+    k = pos - model.action_offset  # index k of the Δ-token z^k being fed
+    if not 1 <= k < model.num_tokens:
+        raise ValueError(
+            f"WorldModel.step_token: the cache is at block position {pos} of {model.tokens_per_block}; "
+            f"step_token feeds Δ-tokens z^1..z^{model.num_tokens - 1} after step_action (z^K goes to the "
+            "next step_action as last_tokens)"
+        )
+    hidden = model.forward_embeddings(model.token_embedding(tokens).unsqueeze(1), cache)  # (B, 1, E)
+    return model.head_tokens(hidden[:, 0])
