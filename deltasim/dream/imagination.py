@@ -68,11 +68,6 @@ class BlockHistory:
         return iembs, self.actions[rows_dev, slots_dev], self.tokens[rows_dev, slots_dev]
 
 
-def sample_logits(logits: torch.Tensor, temperature: float, generator: torch.Generator) -> torch.Tensor:
-    """Categorical sample (greedy at temperature 0), with no host sync: (N, C) -> (N,)."""
-    return sample_categorical(logits, generator, temperature)
-
-
 class BatchedImagination:
     """The dream's state and its batched step; knows models, not gymnasium."""
 
@@ -158,14 +153,14 @@ class BatchedImagination:
                              frame_embeddings=self.iembs if self.use_i else None)  # feeds [z^K, I, a]
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
         rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
-        terminated = sample_logits(out.logits_ends, 1.0, generator).bool()  # (N,)
-        sample = sample_logits
+        terminated = sample_categorical(out.logits_ends, generator).bool()  # (N,)
+        sample = sample_categorical
         if random_tokens:
-            def sample(logits, _temperature, gen):
+            def sample(logits, gen, _temperature):
                 return torch.randint(0, logits.shape[-1], logits.shape[:1], generator=gen, device=logits.device)
-        tokens = [sample(out.logits_token, self.temperature, generator)]
+        tokens = [sample(out.logits_token, generator, self.temperature)]
         for _ in range(wm.num_tokens - 1):
-            tokens.append(sample(wm.step_token(self.cache, tokens[-1]), self.temperature, generator))
+            tokens.append(sample(wm.step_token(self.cache, tokens[-1]), generator, self.temperature))
         tokens = torch.stack(tokens, dim=1)  # (N, K)
         next_frames = in_row_chunks(lambda x, a, z: self.tokenizer.decode_ids(x, a, z, clamp=True),
                                     self.cnn_chunk, self.frames, actions, tokens)  # (N, 3, 64, 64)

@@ -58,12 +58,12 @@ def in_row_chunks(fn: Callable[..., torch.Tensor], chunk: int | None, *tensors: 
     Every tensor is split along its first dimension; `fn` must treat rows independently (eval-mode CNNs
     do: GroupNorm normalises per sample). `chunk` None or 0, or a batch that fits, calls `fn` once.
     """
+    if chunk is not None and chunk < 0:
+        raise ValueError(f"in_row_chunks: chunk must be >= 0, got {chunk}")
     rows = tensors[0].shape[0]
     if any(t.shape[0] != rows for t in tensors):
         raise ValueError(f"in_row_chunks: tensors disagree on rows: {[tuple(t.shape) for t in tensors]}")
     if not chunk or rows <= chunk:
         return fn(*tensors)
-    if chunk < 0:
-        raise ValueError(f"in_row_chunks: chunk must be >= 0, got {chunk}")
     parts = zip(*(t.split(chunk) for t in tensors), strict=True)
     return torch.cat([fn(*part) for part in parts])

@@ -58,5 +58,5 @@ def imagined_rewards(
     """Rewards of imagined steps, logits (..., C) -> (...) float: the two-hot mean (two_hot), or a class
     sampled from the head (with `generator`) minus 1 (sign)."""
     if config.reward_head == "two_hot":
-        return two_hot.decode(logits.float())
+        return expected_rewards(config, two_hot, logits)
     return sample_categorical(logits, generator).float() - 1.0
