@@ -58,11 +58,38 @@ RESULTS = Path(__file__).parent / "results"
 WORKERS = {"dream": dream_worker, "peak": peak_worker, "crafter": crafter_worker, "profile": profile_worker}
 
 
-def run_worker(spec: dict, timeout: float, omp_wait_policy: str) -> dict:
-    """Run one worker in a fresh interpreter; returns its result (or an error) with load averages."""
+JEMALLOC = (
+    "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2",
+    "/usr/lib/aarch64-linux-gnu/libjemalloc.so.2",
+    "/usr/lib64/libjemalloc.so.2",
+    "/usr/local/lib/libjemalloc.so.2",
+)
+JEMALLOC_CONF = "dirty_decay_ms:-1,muzzy_decay_ms:-1"  # keep freed pages: no re-faulting of big activations
+
+
+def worker_environment(omp_wait_policy: str, malloc: str) -> dict[str, str]:
+    """The workers' environment: OMP_WAIT_POLICY and, for `malloc="jemalloc"`, jemalloc preloaded.
+
+    Raises FileNotFoundError when jemalloc is asked for and not installed (Debian: `apt-get install
+    libjemalloc2`).
+    """
+    env = dict(os.environ)
+    if omp_wait_policy:
+        env["OMP_WAIT_POLICY"] = omp_wait_policy
+    if malloc == "jemalloc":
+        found = [path for path in JEMALLOC if os.path.exists(path)]
+        if not found:
+            raise FileNotFoundError(f"--malloc jemalloc: none of {JEMALLOC} exists (apt-get install libjemalloc2)")
+        env["LD_PRELOAD"] = " ".join(filter(None, [found[0], env.get("LD_PRELOAD", "")]))
+        env["MALLOC_CONF"] = JEMALLOC_CONF
+    return env
+
+
+def run_worker(spec: dict, timeout: float, env: dict[str, str]) -> dict:
+    """Run one worker in a fresh interpreter (environment `env`); returns its result (or an error) with load
+    averages."""
     load_before = os.getloadavg()
     cmd = [sys.executable, __file__, "--worker", json.dumps(spec)]
-    env = dict(os.environ, OMP_WAIT_POLICY=omp_wait_policy) if omp_wait_policy else None
     start = time.perf_counter()
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
@@ -182,6 +209,13 @@ def main() -> None:
         help="OMP_WAIT_POLICY for the workers ('' keeps the environment's); PASSIVE stops idle "
         "OpenMP threads from spinning, which on a shared machine is 3-10x faster",
     )
+    parser.add_argument(
+        "--malloc",
+        default="system",
+        choices=["system", "jemalloc"],
+        help="the workers' allocator: the system's (glibc) or jemalloc preloaded (libjemalloc2), which keeps "
+        "freed pages instead of returning and re-faulting them",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -191,6 +225,10 @@ def main() -> None:
         return
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         parser.error(f"--device {args.device}: CUDA is not available here")
+    try:
+        env = worker_environment(args.omp_wait_policy, args.malloc)
+    except FileNotFoundError as err:
+        parser.error(str(err))
     start = time.perf_counter()
     base = {"device": args.device, "threads": args.threads}
     results = {
@@ -209,10 +247,10 @@ def main() -> None:
         },
     }
     print("peak probe ...", flush=True)
-    results["peak"] = run_worker({"kind": "peak", **base}, 300, args.omp_wait_policy)
+    results["peak"] = run_worker({"kind": "peak", **base}, 300, env)
     print("real crafter ...", flush=True)
     results["crafter"] = run_worker(
-        {"kind": "crafter", "steps": args.crafter_steps, **base}, 300, args.omp_wait_policy
+        {"kind": "crafter", "steps": args.crafter_steps, **base}, 300, env
     )
     if args.profile_batch:
         print(f"profile cpu preset at batch {args.profile_batch} ...", flush=True)
@@ -230,7 +268,7 @@ def main() -> None:
                 **base,
             },
             600,
-            args.omp_wait_policy,
+            env,
         )
     specs = plan(args)
     weights = [
@@ -267,7 +305,7 @@ def main() -> None:
             f"{spec['burn_in']}) ...",
             flush=True,
         )
-        r = run_worker(spec, max(180.0, 12 * spec["seconds"]), args.omp_wait_policy)
+        r = run_worker(spec, max(180.0, 12 * spec["seconds"]), env)
         results["dream"].append(r)
         if "error" in r:
             print("  failed:", r["error"].splitlines()[-1] if r["error"] else "?", flush=True)

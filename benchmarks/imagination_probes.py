@@ -143,7 +143,7 @@ def profile_worker(spec: dict) -> dict:
         wrap(tok.frame_cnn, "forward", "decoder: previous-frame CNN")
     wrap(tok.decoder, "forward", "decoder: CNN")
     wrap(tok, "decode_ids", "decoder: embed, unpatchify, clamp")
-    wrap(imagination, "sample_categorical", "sampling (Gumbel-max)")
+    wrap(imagination, "sample_categorical", "sampling (inverse CDF)")
     wrap(wm.two_hot, "decode", "reward two-hot decode")
     wrap(dream.history, "append", "block history")
     wrap(env, "_observations", "observations (uint8)")

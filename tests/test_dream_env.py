@@ -173,7 +173,8 @@ def test_cached_imagination_equals_uncached_recomputation(tiny_ckpt, use_i_token
 
 
 def test_sliding_window_keeps_stepping(tiny_ckpt):
-    env = _vec(tiny_ckpt, n=2, horizon=10_000)
+    # DISABLED autoreset: an imagined termination must not restart a row (and its cache) before it slides
+    env = _vec(tiny_ckpt, n=2, horizon=10_000, autoreset_mode=AutoresetMode.DISABLED)
     env.reset(seed=0)
     max_blocks = env.dream.world_model.config.transformer.max_blocks
     for _ in range(4 * max_blocks):

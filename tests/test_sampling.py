@@ -1,4 +1,4 @@
-"""Gumbel-max categorical sampling: the right distribution, reproducible, greedy at 0, no host reads."""
+"""Inverse-CDF categorical sampling: the right distribution, reproducible, greedy at 0, no host reads."""
 
 import pytest
 import torch
@@ -33,3 +33,13 @@ def test_no_scalar_reads():
         sample_categorical(logits, gen)
     names = {evt.key for evt in prof.key_averages()}
     assert not names & {"aten::item", "aten::_local_scalar_dense"}
+
+
+def test_impossible_classes_never_drawn_and_batched_rows_independent():
+    logits = torch.tensor([[-float("inf"), 0.0, -float("inf"), 0.0], [3.0, -float("inf"), 0.0, -float("inf")]])
+    logits = logits[:, None].expand(2, 20_000, 4)  # (2 groups, 20k rows, 4 classes)
+    samples = sample_categorical(logits, torch.Generator().manual_seed(3))  # (2, 20000)
+    assert samples.shape == (2, 20_000)
+    assert set(samples[0].unique().tolist()) == {1, 3} and set(samples[1].unique().tolist()) == {0, 2}
+    assert abs((samples[0] == 1).float().mean().item() - 0.5) < 0.02
+    assert abs((samples[1] == 0).float().mean().item() - torch.softmax(torch.tensor([3.0, 0.0]), 0)[0].item()) < 0.02
