@@ -88,6 +88,44 @@ def test_matches_dummy_vec_env_semantics(mode):
     venv.close()
 
 
+class TupleObservation(gymnasium.ObservationWrapper):
+    """Crafter with a Tuple observation: (the frame, its top-left 8x8 corner as float32)."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        corner = gymnasium.spaces.Box(0.0, 255.0, (8, 8, 3), np.float32)
+        self.observation_space = gymnasium.spaces.Tuple((env.observation_space, corner))
+
+    def observation(self, observation):
+        return observation, observation[:8, :8].astype(np.float32)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_tuple_observations_match_dummy_vec_env(mode):
+    lengths = (4, 6)
+    reference = DummyVecEnv(crafter_fns(lengths, wrap=TupleObservation))
+    venv = GymnasiumVecEnvAdapter(SyncVectorEnv(crafter_fns(lengths, wrap=TupleObservation), autoreset_mode=mode))
+    ref_obs, obs = reference.reset(), venv.reset()
+    assert isinstance(obs, tuple) and obs[0].shape == (2, 64, 64, 3) and obs[1].shape == (2, 8, 8, 3)
+    rng = np.random.default_rng(0)
+    dones_seen = 0
+    for _ in range(13):
+        actions = rng.integers(0, 17, size=2)
+        ref_obs, _, ref_dones, ref_infos = reference.step(actions)
+        obs, _, dones, infos = venv.step(actions)
+        np.testing.assert_array_equal(dones, ref_dones)
+        for item, ref_item in zip(obs, ref_obs, strict=True):
+            np.testing.assert_array_equal(item, ref_item)
+        for i in np.flatnonzero(dones):
+            dones_seen += 1
+            terminal, ref_terminal = infos[i]["terminal_observation"], ref_infos[i]["terminal_observation"]
+            assert isinstance(terminal, tuple) and terminal[1].dtype == np.float32
+            for item, ref_item in zip(terminal, ref_terminal, strict=True):
+                np.testing.assert_array_equal(item, ref_item)
+    assert dones_seen == 5  # env 0 at steps 4, 8, 12 and env 1 at 6, 12: partial resets both ways
+    venv.close()
+
+
 def test_same_step_terminal_observation_is_the_real_final_obs():
     raw = make_real_vector_env("crafter", 2, seed=1, length=15)
     venv = SB3VecEnv(make_real_vector_env("crafter", 2, seed=1, length=15))

@@ -181,6 +181,14 @@ class GymnasiumVecEnvAdapter(VecEnv):
                 key: self._check_box(np.array(obs[key]), sub, f"{where} obs[{key!r}]")
                 for key, sub in space.items()
             }
+        if isinstance(space, spaces.Tuple):
+            if not isinstance(obs, tuple) or len(obs) != len(space):
+                raise ValueError(f"{type(self._vector_env).__name__} returned {where} obs that is not a "
+                                 f"{len(space)}-tuple for its Tuple observation space: {type(obs).__name__}")
+            return tuple(
+                self._check_box(np.array(item), sub, f"{where} obs[{i}]")
+                for i, (item, sub) in enumerate(zip(obs, space, strict=True))
+            )
         return self._check_box(np.array(obs), space, f"{where} obs")
 
     def _check_box(self, array: np.ndarray, space: spaces.Space, what: str) -> np.ndarray:

@@ -19,18 +19,23 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
 
 def to_numpy(value: Any) -> Any:
-    """Torch tensors (any device) -> numpy; dicts converted per key; anything else unchanged."""
+    """Torch tensors (any device) -> numpy; dicts per key and tuples per item; anything else unchanged."""
     if isinstance(value, torch.Tensor):
         return value.detach().cpu().numpy()
     if isinstance(value, Mapping):
         return {key: to_numpy(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(to_numpy(item) for item in value)
     return value
 
 
 def batch_row(batch: Any, index: int) -> Any:
-    """Row `index` of a batched observation/info leaf (ndarray, tensor, sequence or dict of them), copied."""
+    """Row `index` of a batched observation/info leaf (ndarray, tensor, sequence, or a dict or tuple
+    observation of them), copied."""
     if isinstance(batch, Mapping):
         return {key: batch_row(item, index) for key, item in batch.items()}
+    if isinstance(batch, tuple):  # a Tuple space's observation: one batched array per item
+        return tuple(batch_row(item, index) for item in batch)
     item = to_numpy(batch)[index]
     return to_numpy(item).copy() if isinstance(item, (np.ndarray, torch.Tensor)) else item
 
@@ -75,9 +80,12 @@ def unbatch_info(info: Mapping[str, Any], num_envs: int) -> list[dict[str, Any]]
 
 
 def rows_equal(a: VecEnvObs, b: VecEnvObs, mask: np.ndarray) -> bool:
-    """Whether the rows selected by the bool `mask` `(num_envs,)` are identical in `a` and `b` (per key)."""
+    """Whether the rows selected by the bool `mask` `(num_envs,)` are identical in `a` and `b` (per key of a
+    dict observation, per item of a tuple one)."""
     if isinstance(a, Mapping):
         return all(rows_equal(a[key], b[key], mask) for key in a)
+    if isinstance(a, tuple):
+        return all(rows_equal(x, y, mask) for x, y in zip(a, b, strict=True))
     return bool(np.array_equal(np.asarray(a)[mask], np.asarray(b)[mask]))
 
 
@@ -85,6 +93,8 @@ def set_rows(dst: VecEnvObs, src: VecEnvObs, mask: np.ndarray) -> VecEnvObs:
     """`dst` with the rows in the bool `mask` `(num_envs,)` taken from `src` (`dst`'s arrays edited in place)."""
     if isinstance(dst, Mapping):
         return {key: set_rows(dst[key], src[key], mask) for key in dst}
+    if isinstance(dst, tuple):
+        return tuple(set_rows(x, y, mask) for x, y in zip(dst, src, strict=True))
     dst[mask] = np.asarray(src)[mask]
     return dst
 
