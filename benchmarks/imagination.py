@@ -161,6 +161,8 @@ def plan(args) -> list[dict]:
                             "channels_last": args.channels_last,
                             "cnn_chunk": args.cnn_chunk,
                             "max_steps": args.max_steps,
+                            # the target row (cpu preset, largest batch, fp32) re-probes the peak in-process
+                            "local_peak": preset == "cpu" and dtype == "fp32" and batch == max(args.batches),
                         }
                     )
     largest = max(args.batches)

@@ -11,64 +11,85 @@ import torch
 from imagination_workers import NUM_ACTIONS, build_env, sync
 
 
-def peak_worker(spec: dict) -> dict:
-    """GFLOP/s of a matmul and a 3x3 conv, fp32 and bf16 (NCHW and channels_last), at growing sizes.
+def kernel_rate(device: torch.device, make, sizes: list[int], flops_of) -> dict:
+    """Best GFLOP/s of `make(size)()` over repeated calls (at most 1 s or 10 calls).
 
-    Each kernel starts small and doubles towards the target size (2048^3 matmul, N=64 conv) while one call
-    takes under 0.25 s, so that kernels with no fast path here (bf16 without AVX-512 BF16) stay affordable;
-    the size reached is recorded with the rate.
+    The size starts small and doubles towards `sizes[-1]` while one call takes under 0.25 s, so that
+    kernels with no fast path here (bf16 without AVX-512 BF16) stay affordable; the size reached is recorded.
     """
+    for size in sizes:
+        fn = make(size)
+        fn()
+        sync(device)
+        start = time.perf_counter()
+        fn()
+        sync(device)
+        first = time.perf_counter() - start
+        if first > 0.25 or size == sizes[-1]:
+            break
+    times = [first]
+    while sum(times) < 1.0 and len(times) < 10:
+        start = time.perf_counter()
+        fn()
+        sync(device)
+        times.append(time.perf_counter() - start)
+    return {"gflops_s": flops_of(size) / min(times) / 1e9, "size": size}
+
+
+def matmul_maker(device: torch.device, dtype: torch.dtype):
+    """size n -> a call of an n x n @ n x n matmul."""
+
+    def make(n):
+        a, b = (torch.randn(n, n, device=device, dtype=dtype) for _ in range(2))
+        return lambda: a @ b
+
+    return make
+
+
+def conv_maker(device: torch.device, dtype: torch.dtype, ch: int, channels_last: bool):
+    """size N -> a call of a ch->ch 3x3 conv on N x ch x 64 x 64."""
+
+    def make(n):
+        x = torch.randn(n, ch, 64, 64, device=device, dtype=dtype)
+        layer = torch.nn.Conv2d(ch, ch, 3, padding=1).to(device, dtype)
+        if channels_last:
+            x, layer = x.to(memory_format=torch.channels_last), layer.to(memory_format=torch.channels_last)
+        return lambda: layer(x)
+
+    return make
+
+
+def conv_flops(ch: int):
+    return lambda n: 2 * n * ch * ch * 9 * 64 * 64
+
+
+def fp32_mix_kernels(device: torch.device) -> dict[str, float]:
+    """GFLOP/s of the two kernels behind the fp32 mix peak (2048^3 matmul, 64-channel channels_last conv at
+    N=64), ~2 s: a dream worker times them right after its own loop, so that the target's ratio compares
+    rates measured seconds apart in one process (the run's probe and a dream can be minutes apart)."""
+    with torch.no_grad():
+        return {
+            "matmul_fp32": kernel_rate(device, matmul_maker(device, torch.float32), [256, 512, 1024, 2048],
+                                       lambda n: 2 * n**3)["gflops_s"],
+            "conv64_fp32_channels_last": kernel_rate(device, conv_maker(device, torch.float32, 64, True),
+                                                     [1, 4, 16, 64], conv_flops(64))["gflops_s"],
+        }
+
+
+def peak_worker(spec: dict) -> dict:
+    """GFLOP/s of a matmul and a 3x3 conv, fp32 and bf16 (NCHW and channels_last), at growing sizes
+    (`kernel_rate`): 2048^3 matmul, N=64 64-channel conv, N=256 16-channel conv at most."""
     device = torch.device(spec["device"])
-
-    def rate(make, sizes, flops_of) -> dict:
-        for size in sizes:
-            fn = make(size)
-            fn()
-            sync(device)
-            start = time.perf_counter()
-            fn()
-            sync(device)
-            first = time.perf_counter() - start
-            if first > 0.25 or size == sizes[-1]:
-                break
-        times = [first]
-        while sum(times) < 1.0 and len(times) < 10:
-            start = time.perf_counter()
-            fn()
-            sync(device)
-            times.append(time.perf_counter() - start)
-        return {"gflops_s": flops_of(size) / min(times) / 1e9, "size": size}
-
-    def matmul(dtype):
-        def make(n):
-            a, b = (torch.randn(n, n, device=device, dtype=dtype) for _ in range(2))
-            return lambda: a @ b
-
-        return make
-
-    def conv(dtype, ch, channels_last):
-        def make(n):
-            x = torch.randn(n, ch, 64, 64, device=device, dtype=dtype)
-            layer = torch.nn.Conv2d(ch, ch, 3, padding=1).to(device, dtype)
-            if channels_last:
-                x, layer = (
-                    x.to(memory_format=torch.channels_last),
-                    layer.to(memory_format=torch.channels_last),
-                )
-            return lambda: layer(x)
-
-        return make
-
     out = {}
     with torch.no_grad():
         for dtype, tag in ((torch.float32, "fp32"), (torch.bfloat16, "bf16")):
-            out[f"matmul_{tag}"] = rate(matmul(dtype), [256, 512, 1024, 2048], lambda n: 2 * n**3)
+            out[f"matmul_{tag}"] = kernel_rate(
+                device, matmul_maker(device, dtype), [256, 512, 1024, 2048], lambda n: 2 * n**3
+            )
             for name, ch, sizes in (("conv64", 64, [1, 4, 16, 64]), ("conv16", 16, [4, 16, 64, 256])):
                 for cl in (False, True):
                     key = f"{name}_{tag}" + ("_channels_last" if cl else "")
-                    out[key] = rate(
-                        conv(dtype, ch, cl), sizes, lambda n, ch=ch: 2 * n * ch * ch * 9 * 64 * 64
-                    )
+                    out[key] = kernel_rate(device, conv_maker(device, dtype, ch, cl), sizes, conv_flops(ch))
     return {
         "kernels": out,
         "gflops_s": {k: v["gflops_s"] for k, v in out.items()},

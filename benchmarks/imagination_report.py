@@ -101,10 +101,18 @@ def markdown(results: dict) -> str:
     if cpu256 and rates:
         best, mix = peak_for(peak, "fp32", cpu256["flops_per_step"])
         got = cpu256["achieved_gflops_s"]
+        local = cpu256.get("local_peak_gflops_s")
+        _, local_mix = peak_for({"gflops_s": local}, "fp32", cpu256["flops_per_step"]) if local else (0, 0)
+        verdict_mix = max(mix, local_mix)  # the higher of the two probes: the conservative verdict
+        again = (
+            f"; {100 * got / local_mix:.0f}% of the mix peak re-probed in the same process right after the "
+            f"timed loop ({local_mix:.1f})" if local_mix else ""
+        )
         lines.append(
             f"- `cpu` preset at batch 256 (fp32) ≥ half the measured peak: {got:.1f} GFLOP/s = "
             f"{100 * got / mix:.0f}% of the conv/matmul mix peak ({mix:.1f}) and {100 * got / best:.0f}% "
-            f"of the best kernel ({best:.1f}) — {'MET' if got >= 0.5 * mix else 'NOT MET'}."
+            f"of the best kernel ({best:.1f}){again} — {'MET' if got >= 0.5 * verdict_mix else 'NOT MET'}"
+            + (" (judged on the higher probe)." if local_mix else ".")
         )
     prof = results.get("profile")
     if prof and "parts_s_per_step" in prof:

@@ -236,6 +236,11 @@ def dream_worker(spec: dict) -> dict:
                 break
     peak = peak_memory_mib(device)
     reprime_s, reprime_flops = time_reprime(comps, env, batch, device, dtype)
+    local_peak = None
+    if spec.get("local_peak") and dtype == "fp32":
+        from imagination_probes import fp32_mix_kernels  # (that module imports this one)
+
+        local_peak = fp32_mix_kernels(device)
     wall_a, flag = np.array(wall), np.array(reprimed)
     mode = "steady" if flag.sum() >= 2 else "short"  # steady: several re-primes seen in the timed window
     regular = float(wall_a[~flag].mean()) if (~flag).any() else float(wall_a.mean())
@@ -271,5 +276,6 @@ def dream_worker(spec: dict) -> dict:
         "gflops_per_step": total_flops / 1e9,
         "achieved_gflops_s": total_flops / steady / 1e9,
         "peak_memory_mib": peak,
+        "local_peak_gflops_s": local_peak,
         "load_mid": load_mid,
     }

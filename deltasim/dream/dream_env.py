@@ -160,9 +160,14 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         truncated_host = self.steps >= self.horizon
         truncated = torch.as_tensor(truncated_host, device=self.device)
         infos: dict[str, Any] = {}
-        if self.autoreset_mode == AutoresetMode.DISABLED:  # finished rows go on dreaming, no host read
-            infos.update(self._infos())
-            return self._observations(), *self._outputs(rewards, terminated, truncated), infos
+        if self.autoreset_mode != AutoresetMode.DISABLED:  # DISABLED: finished rows dream on, no host read
+            self._autoreset(rewards, terminated, truncated, infos)
+        infos.update(self._infos())
+        return self._observations(), *self._outputs(rewards, terminated, truncated), infos
+
+    def _autoreset(self, rewards, terminated, truncated, infos: dict[str, Any]) -> None:
+        """NEXT_STEP: restart the rows that ended last step (their outputs become the reset's, edited in
+        place); SAME_STEP: put the final observations and infos in `infos`, then restart the rows ending now."""
         finished_now = (terminated | truncated).cpu().numpy()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             rows = np.flatnonzero(self._needs_reset)  # rows that ended last step: this step resets them
@@ -172,16 +177,14 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
                 rewards[rows_dev], terminated[rows_dev], truncated[rows_dev] = 0.0, False, False
                 finished_now[rows] = False
             self._needs_reset = finished_now
-        else:
-            rows = np.flatnonzero(finished_now)
-            if len(rows):
-                infos["final_obs"] = self._observations()
-                infos["_final_obs"] = finished_now.copy()
-                infos["final_info"] = self._infos()
-                infos["_final_info"] = finished_now.copy()
-                self._start(rows)
-        infos.update(self._infos())
-        return self._observations(), *self._outputs(rewards, terminated, truncated), infos
+            return
+        rows = np.flatnonzero(finished_now)
+        if len(rows):
+            infos["final_obs"] = self._observations()
+            infos["_final_obs"] = finished_now.copy()
+            infos["final_info"] = self._infos()
+            infos["_final_info"] = finished_now.copy()
+            self._start(rows)
 
     # ------------------------------------------------------------------ outputs
     def _frames_uint8(self) -> torch.Tensor:
