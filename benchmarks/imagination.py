@@ -160,6 +160,7 @@ def plan(args) -> list[dict]:
                             "iris_max_blocks": args.iris_max_blocks,
                             "channels_last": args.channels_last,
                             "cnn_chunk": args.cnn_chunk,
+                            "fused_norm": args.fused_norm,
                             "max_steps": args.max_steps,
                             # the target row (cpu preset, largest batch, fp32) re-probes the peak in-process
                             "local_peak": preset == "cpu" and dtype == "fp32" and batch == max(args.batches),
@@ -201,6 +202,8 @@ def main() -> None:
                         help="channels_last conv weights (the dream's CPU default; --no-channels-last: off)")
     parser.add_argument("--cnn-chunk", type=int, default=None,
                         help="rows per CNN call (default: the dream's, 32 on CPU; 0: one call)")
+    parser.add_argument("--fused-norm", action=argparse.BooleanOptionalAction, default=None,
+                        help="fused GroupNorm+SiLU kernel (default: the dream's, on for CPU; --no-fused-norm: off)")
     parser.add_argument("--profile-batch", type=int, default=64, help="profile the cpu preset here (0: skip)")
     parser.add_argument("--profile-steps", type=int, default=15)
     parser.add_argument("--crafter-steps", type=int, default=1000)
@@ -267,6 +270,7 @@ def main() -> None:
                 "burn_in": 5,
                 "channels_last": args.channels_last,
                 "cnn_chunk": args.cnn_chunk,
+                "fused_norm": args.fused_norm,
                 **base,
             },
             600,

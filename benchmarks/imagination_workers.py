@@ -134,6 +134,7 @@ def build_env(spec: dict, device: torch.device):
         tensor_mode=True,
         channels_last=spec["channels_last"],
         cnn_chunk=spec["cnn_chunk"],
+        fused_norm=spec.get("fused_norm"),
     )
     if spec["dtype"] == "bf16":
         keep_history_dtype(env.dream.history)
@@ -253,6 +254,7 @@ def dream_worker(spec: dict) -> dict:
         **{k: spec[k] for k in ("preset", "model", "batch", "dtype", "device", "threads", "burn_in")},
         "channels_last": bool(spec.get("channels_last")),
         "cnn_chunk": dream.cnn_chunk,
+        "fused_norm": env.fused_norm,
         "max_blocks": cfg.world_model.transformer.max_blocks,
         "tokens_per_block": tpb,
         "window_keep": dream.window_keep,

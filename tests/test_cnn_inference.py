@@ -61,12 +61,16 @@ def test_in_row_chunks_equals_one_call():
 
 
 def test_dream_layout_and_chunks_do_not_change_the_dream(tiny_ckpt):
-    """The CPU fast path (channels_last, 2-row chunks) gives the plain path's step, to float rounding.
+    """The CPU fast path (channels_last, 2-row chunks, fused GroupNorm + SiLU) gives the plain path's step, to
+    float rounding.
 
     Only the first step is compared: a decoder amplifies a one-level pixel difference in its previous
     frame (the tiny one by ~15 levels), so later frames of two float-different runs need not agree."""
     runs = []
-    for kwargs in ({"channels_last": False, "cnn_chunk": 0}, {"channels_last": True, "cnn_chunk": 2}):
+    for kwargs in (
+        {"channels_last": False, "cnn_chunk": 0, "fused_norm": False},
+        {"channels_last": True, "cnn_chunk": 2, "fused_norm": True},
+    ):
         env = gym.make_vec("DeltaIris-Crafter-v0", num_envs=5, ckpt=tiny_ckpt, temperature=0.0, **kwargs)
         first, _ = env.reset(seed=3)
         iembs = env.dream.iembs.clone()
@@ -74,7 +78,9 @@ def test_dream_layout_and_chunks_do_not_change_the_dream(tiny_ckpt):
         runs.append((first, iembs, obs.astype(np.int16), rewards, env.dream.history.tokens.clone()))
     (first_a, iembs_a, obs_a, rew_a, tok_a), (first_b, iembs_b, obs_b, rew_b, tok_b) = runs
     assert np.array_equal(first_a, first_b)
-    assert torch.allclose(iembs_a, iembs_b, atol=1e-4)  # I-tokens of the burn-in frames
+    # I-tokens of the burn-in frames: PyTorch's fp32 GroupNorm loses ~1e-3 on flat-coloured frames (channels
+    # with mean >> spread) where the fused kernel stays within ~1e-5 of float64 (test_fused_norm.py)
+    assert torch.allclose(iembs_a, iembs_b, atol=2e-3)
     assert np.allclose(rew_a, rew_b, atol=1e-4) and torch.equal(tok_a, tok_b)
     assert np.abs(obs_a - obs_b).max() <= 1  # at most one 1/255 rounding step apart
 
@@ -89,7 +95,7 @@ def test_dream_restores_weights_of_models_it_does_not_own(tiny_ckpt):
     comps = load_components(ckpt, "cpu")
     env = DreamVectorEnv(comps.tokenizer, comps.world_model, StartBank(StartContexts.from_tensors(ckpt.tensors)),
                          num_envs=3)
-    assert env.channels_last and env.dream.cnn_chunk == 32  # the CPU defaults
+    assert env.channels_last and env.fused_norm and env.dream.cnn_chunk == 32  # the CPU defaults
     env.reset(seed=0)
     env.step(np.zeros(3, dtype=np.int64))
     assert all(_layouts(comps.tokenizer)) and all(_layouts(comps.world_model))

@@ -10,12 +10,16 @@ Observations are uint8 (N, 64, 64, 3): numpy by default, or torch tensors on the
 mode (rewards and flags too), which is how the native actor-critic drives it without host copies.
 
 On CPU the frame CNNs run with channels_last weights (switched on for each reset/step and restored after,
-unless they already are: a dream that owns its models converts them once) in chunks of 32 rows; both are
-measured in `benchmarks/imagination.py` and can be turned off (`channels_last=False`, `cnn_chunk=0`).
+unless they already are: a dream that owns its models converts them once) in chunks of 32 rows, with each
+GroupNorm + SiLU pair as one fused kernel (`deltasim.models.fused_norm`, built on first use; PyTorch's ops
+where it cannot be built); all three are measured in `benchmarks/imagination.py` and can be turned off
+(`channels_last=False`, `cnn_chunk=0`, `fused_norm=False`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import gymnasium
@@ -29,6 +33,7 @@ from gymnasium.vector.utils import batch_space
 from deltasim.dream.imagination import BatchedImagination
 from deltasim.dream.starts import StartContexts, StartSource
 from deltasim.models.cnn_inference import channels_last_convs
+from deltasim.models.fused_norm import fused_group_norm_silu
 
 CPU_CNN_CHUNK = 32
 """Default rows per CNN call on CPU (activations of 32 frames stay in cache; fastest measured here)."""
@@ -54,9 +59,11 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         random_tokens: bool = False,
         cnn_chunk: int | None = None,
         channels_last: bool | None = None,
+        fused_norm: bool | None = None,
     ) -> None:
-        """See the module docstring; `cnn_chunk` / `channels_last` None pick the device's default
-        (CPU: 32 rows and channels_last; otherwise one call and the weights' own layout)."""
+        """See the module docstring; `cnn_chunk` / `channels_last` / `fused_norm` None pick the device's
+        default (CPU: 32 rows, channels_last, fused GroupNorm + SiLU; otherwise one call, the weights' own
+        layout, PyTorch's ops)."""
         if num_envs < 1 or horizon < 1 or temperature < 0:
             raise ValueError(f"need num_envs >= 1, horizon >= 1, temperature >= 0; got {num_envs}, {horizon}, "
                              f"{temperature}")
@@ -77,6 +84,7 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         on_cpu = self.device.type == "cpu"
         self.channels_last = on_cpu if channels_last is None else channels_last
+        self.fused_norm = on_cpu if fused_norm is None else fused_norm  # applies to channels_last CPU maps only
         cnn_chunk = (CPU_CNN_CHUNK if on_cpu else 0) if cnn_chunk is None else cnn_chunk
         self.dream = BatchedImagination(tokenizer, world_model, num_envs, self.device, temperature, window_keep,
                                         cnn_chunk)
@@ -102,12 +110,18 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         self.steps[rows] = 0
         self._needs_reset[rows] = False
 
-    def cnn_layout(self):
-        """Context: the models' conv weights channels_last while inside (when enabled), restored after.
+    @contextmanager
+    def cnn_layout(self) -> Iterator[None]:
+        """Context: the models' conv weights channels_last while inside (when enabled), restored after, and
+        the fused GroupNorm + SiLU kernel allowed (when enabled).
 
         `reset`/`step` enter it themselves; a caller that steps many times with frozen models (an agent's
         training phase) can hold it around the whole phase so the weights are converted only once."""
-        return channels_last_convs(self.dream.tokenizer, self.dream.world_model, enabled=self.channels_last)
+        with (
+            channels_last_convs(self.dream.tokenizer, self.dream.world_model, enabled=self.channels_last),
+            fused_group_norm_silu(self.fused_norm),
+        ):
+            yield
 
     def reset(self, *, seed: int | list | None = None, options: dict[str, Any] | None = None):
         """Reset all envs (or only `options["reset_mask"]`'s rows); `options["starts"]` gives the contexts."""

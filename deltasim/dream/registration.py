@@ -81,7 +81,7 @@ def make_dream_vector_env(
     """A `DreamVectorEnv` from a checkpoint. Starts: the checkpoint's bank, or segments of `store`.
 
     Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode,
-    cnn_chunk, channels_last) go to `DreamVectorEnv`.
+    cnn_chunk, channels_last, fused_norm) go to `DreamVectorEnv`.
     """
     ckpt = resolve_checkpoint(ckpt, env_id)
     device = torch.device(device)

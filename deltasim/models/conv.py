@@ -1,6 +1,8 @@
 """Residual CNN blocks shared by the tokenizer, the I-token CNN and the actor-critic (facts sheet 2.1).
 
-GroupNorm + SiLU residual blocks, 2x2-stride-2 downsampling and nearest-neighbour upsampling.
+GroupNorm + SiLU residual blocks, 2x2-stride-2 downsampling and nearest-neighbour upsampling. The layer
+stacks are `NormSiLUSequential`s: plain `nn.Sequential`s whose GroupNorm + SiLU pairs can run as one fused
+kernel during the dream's CPU inference (`deltasim.models.fused_norm`).
 With the default multipliers [1,1,2,2,4] and downsampling after stages [1,0,1,1,0], a 64x64 frame
 becomes an 8x8 latent map.
 """
@@ -11,6 +13,7 @@ import torch
 from torch import nn
 
 from deltasim.config import ConvNetConfig
+from deltasim.models.fused_norm import NormSiLUSequential
 
 
 class ResidualBlock(nn.Module):
@@ -18,7 +21,7 @@ class ResidualBlock(nn.Module):
 
     def __init__(self, in_channels: int, out_channels: int, groups: int) -> None:
         super().__init__()
-        self.residual = nn.Sequential(
+        self.residual = NormSiLUSequential(
             nn.GroupNorm(groups, in_channels),
             nn.SiLU(),
             nn.Conv2d(in_channels, out_channels, 3, padding=1),
@@ -69,7 +72,7 @@ class FrameEncoder(nn.Module):
             if down:
                 layers.append(Downsample(width))
         layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, latent_dim, 3, padding=1)]
-        self.net = nn.Sequential(*layers)
+        self.net = NormSiLUSequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -94,7 +97,7 @@ class FrameDecoder(nn.Module):
             if i > 0 and config.downsample[i - 1]:
                 layers.append(Upsample(width))
         layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, out_channels, 3, padding=1)]
-        self.net = nn.Sequential(*layers)
+        self.net = NormSiLUSequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)

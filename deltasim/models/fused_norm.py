@@ -1,0 +1,117 @@
+"""GroupNorm followed by SiLU as one fused CPU kernel, for the dream's frame CNNs at inference time.
+
+In a `cpu`-preset imagined step, GroupNorm + SiLU take ~25% of the time (PyTorch runs them as two ops, three
+passes over the activations, SiLU with an accurate exp). `csrc/group_norm_silu.cpp` does both in two passes
+with ATen's faster vectorised exp; it is compiled on first use with `torch.utils.cpp_extension` (a C++
+compiler and `ninja` are needed; ~30 s once, then cached by torch under `TORCH_EXTENSIONS_DIR`).
+
+The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
+CPU), and even then it only runs where it is exact up to float rounding of the same maths: no autograd,
+float32, CPU, channels_last. Everywhere else, and when the kernel cannot be built (a warning says why, once),
+`group_norm_silu` is `silu(group_norm(x))`. Training never sees it.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import threading
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import torch
+from torch import nn
+
+_SOURCE = Path(__file__).parent / "csrc" / "group_norm_silu.cpp"
+_state = threading.local()
+_kernel = {"module": None, "failed": False}
+_build_lock = threading.Lock()
+
+
+@contextmanager
+def fused_group_norm_silu(enabled: bool = True) -> Iterator[None]:
+    """Context: `group_norm_silu` may use the fused kernel inside (this thread only). Nesting restores."""
+    previous = getattr(_state, "enabled", False)
+    _state.enabled = enabled
+    try:
+        yield
+    finally:
+        _state.enabled = previous
+
+
+def _compile_flags() -> list[str]:
+    flags = ["-O3"]
+    if platform.machine() in ("x86_64", "AMD64") and torch.backends.cpu.get_cpu_capability() != "DEFAULT":
+        flags += ["-mavx2", "-mfma", "-DCPU_CAPABILITY_AVX2"]  # ATen's AVX2 Vectorized<float>
+    return flags + ["-fopenmp"]
+
+
+def load_kernel():
+    """The compiled extension (built on first call), or None when it cannot be built here (warned once)."""
+    if _kernel["module"] is not None or _kernel["failed"]:
+        return _kernel["module"]
+    with _build_lock:
+        if _kernel["module"] is None and not _kernel["failed"]:
+            try:
+                from torch.utils.cpp_extension import load
+
+                _kernel["module"] = load(
+                    name="deltasim_group_norm_silu",
+                    sources=[str(_SOURCE)],
+                    extra_cflags=_compile_flags(),
+                    extra_ldflags=["-fopenmp"],
+                    verbose=bool(os.environ.get("DELTASIM_VERBOSE_BUILD")),
+                )
+            except Exception as error:  # no compiler, no ninja, no headers: the eager ops still work
+                _kernel["failed"] = True
+                warnings.warn(
+                    f"deltasim: the fused GroupNorm+SiLU kernel could not be built ({type(error).__name__}: "
+                    f"{str(error).splitlines()[0] if str(error) else ''}); using PyTorch's ops instead",
+                    stacklevel=3,
+                )
+    return _kernel["module"]
+
+
+def fused_applies(norm: nn.GroupNorm, x: torch.Tensor) -> bool:
+    """Whether `group_norm_silu(norm, x)` would take the fused kernel (before trying to build it)."""
+    return (
+        getattr(_state, "enabled", False)
+        and not torch.is_grad_enabled()
+        and x.device.type == "cpu"
+        and x.dtype == torch.float32
+        and x.dim() == 4
+        and x.is_contiguous(memory_format=torch.channels_last)
+        and norm.affine
+    )
+
+
+def group_norm_silu(norm: nn.GroupNorm, x: torch.Tensor) -> torch.Tensor:
+    """silu(norm(x)) for (N, C, H, W) `x`; fused (same layout out) where `fused_applies`, else PyTorch's ops."""
+    if fused_applies(norm, x):
+        kernel = load_kernel()
+        if kernel is not None:
+            return kernel.group_norm_silu(x, norm.num_groups, norm.weight, norm.bias, norm.eps)
+    return nn.functional.silu(norm(x))
+
+
+class NormSiLUSequential(nn.Sequential):
+    """`nn.Sequential` that runs each `GroupNorm` directly followed by `SiLU` through `group_norm_silu`.
+
+    Same modules, parameter names and results as a plain `nn.Sequential` (checkpoints are unchanged);
+    only the fused path, when a caller enabled it, computes the pair in one kernel.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        layers = list(self)
+        i = 0
+        while i < len(layers):
+            layer = layers[i]
+            if isinstance(layer, nn.GroupNorm) and i + 1 < len(layers) and isinstance(layers[i + 1], nn.SiLU):
+                x = group_norm_silu(layer, x)
+                i += 2
+            else:
+                x = layer(x)
+                i += 1
+        return x
