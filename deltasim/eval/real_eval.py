@@ -26,6 +26,8 @@ class RealEvaluation:
     """Undiscounted return of each episode."""
     lengths: list[int] = field(default_factory=list)
     """Length of each episode."""
+    achievements: list[dict[str, int]] = field(default_factory=list)
+    """Each episode's achievement counts (empty dicts for envs without achievements)."""
     steps: int = 0
     """Env steps taken, all envs together (including those of envs that had finished their quota)."""
     seconds: float = 0.0
@@ -37,6 +39,7 @@ class RealEvaluation:
             **self.summary.to_dict(),
             "returns": self.returns,
             "lengths": self.lengths,
+            "achievements": self.achievements,
             "steps": self.steps,
             "seconds": self.seconds,
         }
@@ -110,6 +113,7 @@ def evaluate_policy(
         summary=summarize(returns, lengths, achievements),
         returns=returns,
         lengths=lengths,
+        achievements=achievements,
         steps=steps,
         seconds=time.perf_counter() - start,
     )

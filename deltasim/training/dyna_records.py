@@ -17,7 +17,7 @@ from deltasim.eval.atari_score import atari_game, hns
 from deltasim.eval.real_eval import RealEvaluation
 from deltasim.training import run_report
 
-_CRAFTER_ONLY = ("crafter_score_percent", "success_rates_percent")
+_CRAFTER_ONLY = ("crafter_score_percent", "success_rates_percent", "achievements")
 """`RealEvaluation.to_dict()` keys that mean nothing outside Crafter."""
 
 
