@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 import threading
 import warnings
 from collections.abc import Iterator
@@ -57,6 +58,7 @@ def load_kernel():
             try:
                 from torch.utils.cpp_extension import load
 
+                _announce_first_build()
                 _kernel["module"] = load(
                     name="deltasim_group_norm_silu",
                     sources=[str(_SOURCE)],
@@ -72,6 +74,19 @@ def load_kernel():
                     stacklevel=3,
                 )
     return _kernel["module"]
+
+
+def _announce_first_build() -> None:
+    """Say so on stderr when the kernel is not in torch's extension cache yet (the build takes ~30 s)."""
+    try:
+        from torch.utils.cpp_extension import _get_build_directory
+
+        cached = Path(_get_build_directory("deltasim_group_norm_silu", False)).glob("*.so")
+        if not any(cached):
+            print("deltasim: building the fused GroupNorm+SiLU CPU kernel (once, ~30 s; cached by torch)",
+                  file=sys.stderr, flush=True)
+    except Exception:  # a private torch helper: saying nothing is fine
+        pass
 
 
 def fused_applies(norm: nn.GroupNorm, x: torch.Tensor) -> bool:
