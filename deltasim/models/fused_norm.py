@@ -1,13 +1,14 @@
 """GroupNorm followed by SiLU as one fused CPU kernel, for the dream's frame CNNs at inference time.
 
-In a `cpu`-preset imagined step, GroupNorm + SiLU take ~25% of the time (PyTorch runs them as two ops, three
-passes over the activations, SiLU with an accurate exp). `csrc/group_norm_silu.cpp` does both in two passes
-with ATen's faster vectorised exp; it is compiled on first use with `torch.utils.cpp_extension` (a C++
-compiler and `ninja` are needed; ~30 s once, then cached by torch under `TORCH_EXTENSIONS_DIR`).
+In a `cpu`-preset imagined step, GroupNorm + SiLU take ~25% of the time (PyTorch runs them as two ops with an
+intermediate tensor, SiLU with an accurate exp). `csrc/group_norm_silu.cpp` reads the activations twice for
+exact centred statistics and writes the result once, with ATen's faster vectorised exp (exp_u20, ~20 ulp);
+it is compiled on first use with `torch.utils.cpp_extension` (a C++ compiler and `ninja` are needed; ~30 s
+once, then cached by torch under `TORCH_EXTENSIONS_DIR`). It is closer to float64 than PyTorch's fp32
+GroupNorm, which loses ~1e-3 on flat image regions (channels whose mean is far above their spread).
 
 The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
-CPU), and even then it only runs where it is exact up to float rounding of the same maths: no autograd,
-float32, CPU, channels_last. Everywhere else, and when the kernel cannot be built (a warning says why, once),
+CPU), and even then it only runs for no-grad, float32, CPU, channels_last inputs. Everywhere else, and when the kernel cannot be built (a warning says why, once),
 `group_norm_silu` is `silu(group_norm(x))`. Training never sees it.
 """
 
