@@ -1,0 +1,76 @@
+"""Train the native actor-critic from scratch in a checkpoint's frozen world model, then score it in real Crafter.
+
+    .venv/bin/python benchmarks/agent_frozen_dream.py --seed 0 [--updates 150] [--ckpt checkpoints/crafter-cpu.safetensors]
+        [--store runs/agent-cpu/store] [--out /tmp/agent_frozen_dream_0.json]
+
+Isolates the dream as a training ground: the world model never changes, starts come from `--store` (the run's
+real episodes, burn-in as configured), the actor-critic takes `--updates` `ActorCriticTrainer.train_step`s
+and is then scored on 96 real episodes (temperature 1, eval seed 1234). Its API is the same since session 1,
+so running it with `PYTHONPATH` on a worktree of an older commit compares dream code versions on equal terms
+(session 3: `benchmarks/results/agent_frozen_dream.json`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+import deltasim
+from deltasim.checkpoint import load_checkpoint
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.registration import load_components
+from deltasim.dream.starts import StoreStarts
+from deltasim.eval.real_eval import evaluate_policy
+from deltasim.models.actor_critic import ActorCritic
+from deltasim.training.actor_critic_trainer import ActorCriticTrainer
+from deltasim.training.agents import ActorCriticPolicy
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--updates", type=int, default=150)
+    parser.add_argument("--episodes", type=int, default=96)
+    parser.add_argument("--ckpt", type=Path, default=ROOT / "checkpoints" / "crafter-cpu.safetensors")
+    parser.add_argument("--store", type=Path, default=ROOT / "runs" / "agent-cpu" / "store")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    ckpt = load_checkpoint(args.ckpt)
+    components = load_components(ckpt, "cpu")
+    config = ckpt.config.actor_critic
+    sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
+    torch.manual_seed(args.seed)
+    trainer = ActorCriticTrainer(ActorCritic(config), components.tokenizer, components.world_model,
+                                 StoreStarts(sampler, config.burn_in), config, "cpu", seed=args.seed)
+    start = time.perf_counter()
+    for _ in range(args.updates):
+        trainer.train_step()
+    train_s = time.perf_counter() - start
+    policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=1234)
+    with torch.no_grad():
+        evaluation = evaluate_policy(policy, "crafter", 8, args.episodes, seed=1234)
+    result = {
+        "seed": args.seed,
+        "updates": args.updates,
+        "episodes": args.episodes,
+        "train_s": train_s,
+        "crafter_score": evaluation.summary.crafter_score_percent,
+        "mean_return": evaluation.summary.mean_return,
+        "std_return": evaluation.summary.std_return,
+        "deltasim": deltasim.__file__,
+    }
+    print(json.dumps(result), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
