@@ -192,7 +192,7 @@ class ActorCritic(nn.Module):
         if greedy:
             actions = out.logits.argmax(dim=-1)
         else:
-            actions = sample_actions(out.logits / temperature, generator)
+            actions = sample_categorical(out.logits / temperature, generator)  # (B,), no host sync
         if epsilon > 0:
             b, device = actions.shape[0], actions.device
             rng_device = generator.device if generator is not None else device
@@ -200,11 +200,6 @@ class ActorCritic(nn.Module):
             random = torch.randint(self.config.num_actions, (b,), generator=generator, device=rng_device)
             actions = torch.where(explore, random.to(device), actions)
         return actions, out.state
-
-
-def sample_actions(logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-    """One action per row from Categorical(logits (B, A)) -> (B,) int64, on the logits' device (no host sync)."""
-    return sample_categorical(logits, generator)
 
 
 def make_target_network(online: ActorCritic) -> ActorCritic:

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import torch
 import torch.nn.functional as F
 
-from deltasim.models.actor_critic import ActorCritic, ActorCriticConfig, LSTMState, sample_actions
+from deltasim.models.actor_critic import ActorCritic, ActorCriticConfig, LSTMState
+from deltasim.models.sampling import sample_categorical
 from deltasim.models.two_hot import TwoHot
 from deltasim.training.returns import lambda_returns, mask_through_first_end
 
@@ -150,7 +151,7 @@ def rollout_loss(
         with torch.no_grad():
             tgt = target(frames, target_state)
             target_state = tgt.state
-        action = sample_actions(out.logits, generator)  # (B,)
+        action = sample_categorical(out.logits, generator)  # (B,)
         next_frames, reward, end = step_fn(action)
         if next_frames.shape != first_frames.shape or reward.shape != (b,) or end.shape != (b,):
             raise ValueError(
