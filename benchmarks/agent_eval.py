@@ -22,8 +22,7 @@ import torch
 from deltasim.checkpoint import load_checkpoint
 from deltasim.eval.crafter_score import summarize
 from deltasim.eval.real_eval import evaluate_policy
-from deltasim.models.actor_critic import ActorCritic
-from deltasim.training.agents import ActorCriticPolicy
+from deltasim.training.agents import native_agent_from_checkpoint
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -31,9 +30,7 @@ RESULTS = Path(__file__).parent / "results"
 def evaluate(path: Path, episodes: int, envs: int, seed: int) -> dict:
     """Score of the checkpoint's actor-critic over `episodes` real episodes, and per block of 16."""
     ckpt = load_checkpoint(path)
-    net = ActorCritic(ckpt.config.actor_critic)
-    ckpt.load_into("actor_critic", net)
-    policy = ActorCriticPolicy(net.eval(), temperature=1.0, seed=seed)
+    policy = native_agent_from_checkpoint(ckpt, seed=seed).policy  # batched, temperature 1
     start = time.perf_counter()
     with torch.no_grad():
         result = evaluate_policy(policy, ckpt.env_id, envs, episodes, seed=seed)

@@ -197,9 +197,10 @@ class SingleEnvAgent:
         self.policy.state = None
 
 
-def native_agent_from_checkpoint(ckpt, device: str | torch.device = "cpu") -> SingleEnvAgent:
-    """The native actor-critic of a `Checkpoint` (CheckpointError if it holds none) as a single-env agent."""
+def native_agent_from_checkpoint(ckpt, device: str | torch.device = "cpu", seed: int = 0) -> SingleEnvAgent:
+    """The native actor-critic of a `Checkpoint` (CheckpointError if it holds none) as a single-env agent;
+    its `.policy` is the batched `ActorCriticPolicy` (temperature 1, sampling generator seeded by `seed`)."""
     net = ActorCritic(ckpt.config.actor_critic)
     ckpt.load_into("actor_critic", net)
     net.to(device).eval()
-    return SingleEnvAgent(ActorCriticPolicy(net))
+    return SingleEnvAgent(ActorCriticPolicy(net, seed=seed))
