@@ -8,8 +8,9 @@ once, then cached by torch under `TORCH_EXTENSIONS_DIR`). It is closer to float6
 GroupNorm, which loses ~1e-3 on flat image regions (channels whose mean is far above their spread).
 
 The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
-CPU), and even then it only runs for no-grad, float32, CPU, channels_last inputs. Everywhere else, and when the kernel cannot be built (a warning says why, once),
-`group_norm_silu` is `silu(group_norm(x))`. Training never sees it.
+CPU), and even then it only runs for no-grad, float32, CPU, channels_last inputs. Everywhere else, and when
+the kernel cannot be built (a warning says why, once), `group_norm_silu` is `silu(group_norm(x))`. Training
+never sees it.
 """
 
 from __future__ import annotations

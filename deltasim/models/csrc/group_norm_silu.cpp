@@ -61,13 +61,13 @@ torch::Tensor group_norm_silu(const torch::Tensor& x, int64_t groups, const torc
   const int64_t per_group = channels / groups;
   at::parallel_for(0, n_rows, 1, [&](int64_t begin, int64_t end) {
     std::vector<double> sum(channels);
-    std::vector<float> zero(channels), group_mean(channels), scale(channels), shift(channels);
+    const std::vector<float> zero(channels, 0.f);  // the centre of the first statistics pass
+    std::vector<float> group_mean(channels), scale(channels), shift(channels);
     for (int64_t n = begin; n < end; ++n) {
       const float* xn = xp + n * pixels * channels;
       float* yn = yp + n * pixels * channels;
       // Two passes for the statistics, as GroupNorm's maths wants: group means, then centred squares
       // (a one-pass E[x^2] - mean^2 loses the variance of channels whose mean is large against their spread).
-      std::fill(zero.begin(), zero.end(), 0.f);
       std::fill(sum.begin(), sum.end(), 0.0);
       channel_sums<1>(xn, pixels, channels, zero.data(), sum.data());
       const double count = static_cast<double>(pixels * per_group);
