@@ -27,20 +27,18 @@ from deltasim.training.agents import native_agent_from_checkpoint
 RESULTS = Path(__file__).parent / "results"
 
 
-def evaluate(path: Path, episodes: int, envs: int, seed: int) -> dict:
-    """Score of the checkpoint's actor-critic over `episodes` real episodes, and per block of 16."""
-    ckpt = load_checkpoint(path)
-    policy = native_agent_from_checkpoint(ckpt, seed=seed).policy  # batched, temperature 1
+def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
+    """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score, return, and the
+    score of each consecutive block of 16 episodes (in finish order)."""
     start = time.perf_counter()
     with torch.no_grad():
-        result = evaluate_policy(policy, ckpt.env_id, envs, episodes, seed=seed)
+        result = evaluate_policy(policy, env_id, envs, episodes, seed=seed)
     blocks = [
         summarize(result.returns[i : i + 16], result.lengths[i : i + 16], result.achievements[i : i + 16])
         .crafter_score_percent
         for i in range(0, episodes - 15, 16)
     ]
     return {
-        "ckpt": str(path),
         "episodes": episodes,
         "crafter_score": result.summary.crafter_score_percent,
         "mean_return": result.summary.mean_return,
@@ -48,6 +46,13 @@ def evaluate(path: Path, episodes: int, envs: int, seed: int) -> dict:
         "block16_scores": blocks,
         "seconds": time.perf_counter() - start,
     }
+
+
+def evaluate(path: Path, episodes: int, envs: int, seed: int) -> dict:
+    """Score of the checkpoint's actor-critic over `episodes` real episodes, and per block of 16."""
+    ckpt = load_checkpoint(path)
+    policy = native_agent_from_checkpoint(ckpt, seed=seed).policy  # batched, temperature 1
+    return {"ckpt": str(path), **score(policy, ckpt.env_id, episodes, envs, seed)}
 
 
 def main() -> None:

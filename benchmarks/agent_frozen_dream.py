@@ -5,7 +5,7 @@
 
 Isolates the dream as a training ground: the world model never changes, starts come from `--store` (the run's
 real episodes, burn-in as configured), the actor-critic takes `--updates` `ActorCriticTrainer.train_step`s
-and is then scored on 96 real episodes (temperature 1, eval seed 1234). Its API is the same since session 1,
+and is then scored on 96 real episodes (temperature 1, eval seed 1234; `agent_eval.score`). Its API is the same since session 1,
 so running it with `PYTHONPATH` on a worktree of an older commit compares dream code versions on equal terms
 (session 3: `benchmarks/results/agent_frozen_dream.json`).
 """
@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import torch
+from agent_eval import score
 
 import deltasim
 from deltasim.checkpoint import load_checkpoint
@@ -25,7 +26,6 @@ from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.registration import load_components
 from deltasim.dream.starts import StoreStarts
-from deltasim.eval.real_eval import evaluate_policy
 from deltasim.models.actor_critic import ActorCritic
 from deltasim.training.actor_critic_trainer import ActorCriticTrainer
 from deltasim.training.agents import ActorCriticPolicy
@@ -55,16 +55,11 @@ def main() -> None:
         trainer.train_step()
     train_s = time.perf_counter() - start
     policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=1234)
-    with torch.no_grad():
-        evaluation = evaluate_policy(policy, "crafter", 8, args.episodes, seed=1234)
     result = {
         "seed": args.seed,
         "updates": args.updates,
-        "episodes": args.episodes,
         "train_s": train_s,
-        "crafter_score": evaluation.summary.crafter_score_percent,
-        "mean_return": evaluation.summary.mean_return,
-        "std_return": evaluation.summary.std_return,
+        **score(policy, "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
     }
     print(json.dumps(result), flush=True)

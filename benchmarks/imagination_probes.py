@@ -36,6 +36,16 @@ def kernel_rate(device: torch.device, make, sizes: list[int], flops_of) -> dict:
     return {"gflops_s": flops_of(size) / min(times) / 1e9, "size": size}
 
 
+MATMUL_SIZES = [256, 512, 1024, 2048]
+"""Matmul sizes n tried in turn (n x n @ n x n), up to the target 2048."""
+CONV_SIZES = {64: [1, 4, 16, 64], 16: [4, 16, 64, 256]}
+"""Batch sizes N tried in turn for the 64- and 16-channel convs, up to the targets 64 and 256."""
+
+
+def matmul_flops(n: int) -> int:
+    return 2 * n**3
+
+
 def matmul_maker(device: torch.device, dtype: torch.dtype):
     """size n -> a call of an n x n @ n x n matmul."""
 
@@ -69,10 +79,10 @@ def fp32_mix_kernels(device: torch.device) -> dict[str, float]:
     rates measured seconds apart in one process (the run's probe and a dream can be minutes apart)."""
     with torch.no_grad():
         return {
-            "matmul_fp32": kernel_rate(device, matmul_maker(device, torch.float32), [256, 512, 1024, 2048],
-                                       lambda n: 2 * n**3)["gflops_s"],
+            "matmul_fp32": kernel_rate(device, matmul_maker(device, torch.float32), MATMUL_SIZES,
+                                       matmul_flops)["gflops_s"],
             "conv64_fp32_channels_last": kernel_rate(device, conv_maker(device, torch.float32, 64, True),
-                                                     [1, 4, 16, 64], conv_flops(64))["gflops_s"],
+                                                     CONV_SIZES[64], conv_flops(64))["gflops_s"],
         }
 
 
@@ -83,10 +93,9 @@ def peak_worker(spec: dict) -> dict:
     out = {}
     with torch.no_grad():
         for dtype, tag in ((torch.float32, "fp32"), (torch.bfloat16, "bf16")):
-            out[f"matmul_{tag}"] = kernel_rate(
-                device, matmul_maker(device, dtype), [256, 512, 1024, 2048], lambda n: 2 * n**3
-            )
-            for name, ch, sizes in (("conv64", 64, [1, 4, 16, 64]), ("conv16", 16, [4, 16, 64, 256])):
+            out[f"matmul_{tag}"] = kernel_rate(device, matmul_maker(device, dtype), MATMUL_SIZES, matmul_flops)
+            for ch, sizes in CONV_SIZES.items():
+                name = f"conv{ch}"
                 for cl in (False, True):
                     key = f"{name}_{tag}" + ("_channels_last" if cl else "")
                     out[key] = kernel_rate(device, conv_maker(device, dtype, ch, cl), sizes, conv_flops(ch))
