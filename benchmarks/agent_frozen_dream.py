@@ -7,7 +7,8 @@ Isolates the dream as a training ground: the world model never changes, starts c
 real episodes, burn-in as configured), the actor-critic takes `--updates` `ActorCriticTrainer.train_step`s
 and is then scored on 96 real episodes (temperature 1, eval seed 1234; `agent_eval.score`). Its API is the same since session 1,
 so running it with `PYTHONPATH` on a worktree of an older commit compares dream code versions on equal terms
-(session 3: `benchmarks/results/agent_frozen_dream.json`).
+(session 3: `benchmarks/results/agent_frozen_dream.json`). `--save CKPT` writes the checkpoint with this
+actor-critic beside the frozen tokenizer, world model and start bank (how session 4 shipped its agent).
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from pathlib import Path
 
 import torch
 from agent_eval import score
+from tqdm import tqdm
 
 import deltasim
-from deltasim.checkpoint import load_checkpoint
+from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.registration import load_components
@@ -41,8 +43,11 @@ def main() -> None:
     parser.add_argument("--ckpt", type=Path, default=ROOT / "checkpoints" / "crafter-cpu.safetensors")
     parser.add_argument("--store", type=Path, default=ROOT / "runs" / "agent-cpu" / "store")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--save", type=Path, default=None,
+                        help="also write the checkpoint with this actor-critic beside its world model here")
+    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     ckpt = load_checkpoint(args.ckpt)
     components = load_components(ckpt, "cpu")
     config = ckpt.config.actor_critic
@@ -51,9 +56,17 @@ def main() -> None:
     trainer = ActorCriticTrainer(ActorCritic(config), components.tokenizer, components.world_model,
                                  StoreStarts(sampler, config.burn_in), config, "cpu", seed=args.seed)
     start = time.perf_counter()
-    for _ in range(args.updates):
+    for _ in tqdm(range(args.updates), desc="actor-critic", mininterval=10):
         trainer.train_step()
     train_s = time.perf_counter() - start
+    if args.save is not None:
+        modules = {"tokenizer": components.tokenizer, "world_model": components.world_model,
+                   "actor_critic": trainer.online}
+        bank = {k: v for k, v in ckpt.tensors.items() if k.startswith("start_bank.")}
+        provenance = {**ckpt.provenance, "actor_critic": {"updates": args.updates, "seed": args.seed,
+                                                          "train_s": round(train_s, 1), "store": str(args.store),
+                                                          "frozen_world_model": str(args.ckpt)}}
+        save_checkpoint(args.save, ckpt.config, modules, extra_tensors=bank, provenance=provenance)
     policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=1234)
     result = {
         "seed": args.seed,

@@ -49,14 +49,34 @@ class TokenizerConfig:
     """CNN embedding the previous frame for the decoder (delta only)."""
     frame_cnn_latent_dim: int = 8
     """Channels of the previous-frame embedding fed to the decoder (delta only)."""
+    decoder: Literal["paper", "unet"] = "paper"
+    """Delta only. `paper`: the decoder sees the previous frame only through the frame CNN's 8x8 embedding;
+    `unet`: the frame CNN's map at the end of every stage (64, 32, 16, 8 px) is also concatenated in front
+    of the mirrored decoder stage (`deltasim.models.skip_decoder`; needs `frame_cnn.downsample ==
+    encoder.downsample`)."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
+    encoder_sees_difference: bool = False
+    """Delta only. Also give the encoder x_{t+1} - x_t as channels, so that its features vary with what
+    changed from the first update on (beyond the paper)."""
+    unit_scale_inputs: bool = False
+    """Delta only. Initialise the token projection (`post_quant_proj`) and the two action embeddings so the
+    decoder's and encoder's inputs start at unit scale. With the minGPT init (N(0, 0.02)) of the paper
+    preset, unit-norm codes reach the decoder at ~0.02 per channel, beside a frame embedding of ~0.3: the
+    decoder learns to ignore its tokens and its action, and the tokens carry no information."""
     ema_decay: float = 0.99
     """Codebook EMA decay."""
     usage_decay: float = 0.98
     """EMA decay of the per-code usage frequencies."""
     revival_window: int = 0
     """Updates during which dead-code revival is allowed (0: only when entropy < 1 bit)."""
+    codebook_data_init: bool = False
+    """At the first training update, set every code to a (jittered) vector of that batch instead of keeping
+    the random codebook, which the encoder's first outputs all fall next to one code of (beyond the paper)."""
+    standardize_codes: bool = False
+    """Standardise the projected token vectors over the batch (BatchNorm without affine, running statistics
+    in evaluation) before the l2 norm (beyond the paper): early in training the decoder suppresses tokens
+    that are still noise, and without this the encoder's vectors all collapse onto one code."""
     commitment_weight: float = 0.02
     """Weight of the commitment loss."""
     l1_weight: float = 0.1
@@ -114,4 +134,9 @@ class WorldModelConfig:
     """Weight of the reward cross-entropy."""
     ends_weight: float = 1.0
     """Weight of the termination cross-entropy."""
+    reward_event_weight: float = 1.0
+    """Class balance: weight of the reward CE at steps whose real reward is nonzero, relative to the others
+    (Crafter's rewards are rare; 1 is the paper's plain mean)."""
+    end_event_weight: float = 1.0
+    """Class balance: weight of the termination CE at steps that end the episode, relative to the others."""
 

@@ -23,19 +23,39 @@ def _cpu() -> DeltaIrisConfig:
     # Measured on 2 AVX2 cores (fp32): tokenizer ~28 ms per transition (forward + backward), so batches of
     # 8 x 4 frames (24 transitions, ~0.7 s); the I-token CNN dominates world-model steps, so it is 8 wide
     # (8 x 21 frames, ~0.9 s per step instead of 2.1 s at width 16).
-    quarter = ConvNetConfig(channels=16, norm_groups=16)
+    # Four channels per GroupNorm group, not one: one-channel groups are instance norms that strip each
+    # image's brightness (day/night, water, sand).
+    quarter = ConvNetConfig(channels=16, norm_groups=4)
     return DeltaIrisConfig(
         preset="cpu",
-        # Short CPU runs collapse onto ~1 code per slot (2 bits, above the 1-bit trigger: measured in
-        # benchmarks/world_model_fidelity); allowing revival during the first updates keeps ~7.8 bits.
-        tokenizer=TokenizerConfig(encoder=quarter, frame_cnn=quarter, revival_window=600),
+        # The tokenizer recipe that learns on a CPU budget (benchmarks/world_model_fidelity.py): a U-Net
+        # decoder that sees the previous frame at every resolution, the frame difference as encoder input,
+        # unit-scale token and action inputs, batch-standardised codes and a data-initialised codebook (each
+        # a fix for a measured failure: see their TokenizerConfig docs), lr 1e-3 after a warm-up. Short CPU
+        # runs collapse onto few codes; revival during the first updates keeps them in use.
+        tokenizer=TokenizerConfig(
+            encoder=quarter,
+            frame_cnn=quarter,
+            revival_window=600,
+            decoder="unet",
+            encoder_sees_difference=True,
+            unit_scale_inputs=True,
+            standardize_codes=True,
+            codebook_data_init=True,
+        ),
         world_model=WorldModelConfig(
             transformer=TransformerConfig(num_layers=3, num_heads=4, embed_dim=256),
             frame_cnn=ConvNetConfig(channels=8, norm_groups=8),
             frame_cnn_latent_dim=4,
+            reward_event_weight=4.0,
+            end_event_weight=4.0,
         ),
-        tokenizer_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8, seq_len=4),
-        world_model_optim=OptimConfig(steps_first_epoch=600, steps_per_epoch=100, batch_size=8),
+        tokenizer_optim=OptimConfig(
+            steps_first_epoch=600, steps_per_epoch=100, batch_size=12, seq_len=5, lr=1e-3, warmup_steps=100
+        ),
+        world_model_optim=OptimConfig(
+            steps_first_epoch=600, steps_per_epoch=100, batch_size=8, lr=3e-4, warmup_steps=100
+        ),
         # A C=16 CNN costs ~8 ms per 64x64 frame forward on these cores, so the actor-critic CNN is 8 wide.
         actor_critic=ActorCriticConfig(
             encoder=ConvNetConfig(channels=8, norm_groups=8), lstm_dim=256, batch_size=16, steps_per_epoch=30

@@ -22,6 +22,8 @@ class OptimConfig:
     """Frames per segment."""
     lr: float = 1e-4
     """AdamW learning rate."""
+    warmup_steps: int = 0
+    """Updates over which the learning rate rises linearly from lr / warmup_steps to lr (0: none)."""
     weight_decay: float = 0.01
     """Weight decay, applied to Linear weights only."""
     grad_clip: float = 10.0

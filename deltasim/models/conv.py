@@ -65,10 +65,16 @@ class FrameEncoder(nn.Module):
         c, g = config.channels, config.norm_groups
         layers: list[nn.Module] = [nn.Conv2d(in_channels, c, 3, padding=1)]
         width = c
+        self.stage_ends: list[int] = []
+        """Index in `net` of each stage's last residual block (where `pyramid` reads a feature map)."""
+        self.stage_widths: list[int] = []
+        """Channels of each stage's feature map."""
         for mult, down in zip(config.multipliers, config.downsample, strict=True):
             for _ in range(config.num_res_blocks):
                 layers.append(ResidualBlock(width, c * mult, g))
                 width = c * mult
+            self.stage_ends.append(len(layers) - 1)
+            self.stage_widths.append(width)
             if down:
                 layers.append(Downsample(width))
         layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, latent_dim, 3, padding=1)]
@@ -76,6 +82,19 @@ class FrameEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+    def pyramid(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """(latent map, [feature map at the end of each stage]): stage i's map is at 64 / 2**(downsamples
+        before i) resolution with `stage_widths[i]` channels; the latent equals `forward(x)`."""
+        layers = list(self.net)
+        ends = set(self.stage_ends)
+        features = []
+        tail = len(layers) - 3  # the final GroupNorm + SiLU + conv run as one fused-capable Sequential
+        for i, layer in enumerate(layers[:tail]):
+            x = layer(x)
+            if i in ends:
+                features.append(x)
+        return NormSiLUSequential(*layers[tail:])(x), features
 
 
 class FrameDecoder(nn.Module):

@@ -51,6 +51,8 @@ class Quantizer(nn.Module):
         usage_decay: float = 0.98,
         revival_window: int | None = None,
         commitment_weight: float = 0.02,
+        data_init: bool = False,
+        standardize: bool = False,
     ) -> None:
         super().__init__()
         for name, value in (("token_dim", token_dim), ("code_dim", code_dim), ("vocab_size", vocab_size)):
@@ -63,7 +65,10 @@ class Quantizer(nn.Module):
         self.ema_decay, self.usage_decay = ema_decay, usage_decay
         self.revival_window = revival_window
         self.commitment_weight = commitment_weight
+        self.data_init = data_init
         self.pre_quant_proj = nn.Linear(token_dim, code_dim)
+        # Batch standardisation before the l2 norm: the codes' spread across a batch cannot collapse.
+        self.standardize = nn.BatchNorm1d(code_dim, affine=False) if standardize else None
         self.post_quant_proj = nn.Linear(code_dim, token_dim)
         bound = 1.0 / vocab_size
         codebook = torch.empty(vocab_size, code_dim).uniform_(-bound, bound)
@@ -85,6 +90,8 @@ class Quantizer(nn.Module):
             usage_decay=config.usage_decay,
             revival_window=config.revival_window,
             commitment_weight=config.commitment_weight,
+            data_init=config.codebook_data_init,
+            standardize=config.standardize_codes,
         )
 
     @property
@@ -113,7 +120,11 @@ class Quantizer(nn.Module):
                 f"Quantizer: expected last dimension {self.token_dim}, got shape {tuple(x.shape)}"
             )
         lead = x.shape[:-1]
-        z = F.normalize(self.pre_quant_proj(x).float(), dim=-1)  # (..., D) fp32
+        h = self.pre_quant_proj(x).float()  # (..., D)
+        if self.standardize is not None:
+            with torch.autocast(device_type=x.device.type, enabled=False):
+                h = self.standardize(h.reshape(-1, self.code_dim)).reshape(h.shape)
+        z = F.normalize(h, dim=-1)  # (..., D) fp32
         with torch.autocast(device_type=x.device.type, enabled=False):
             ids = torch.argmax(z.detach() @ self.codebook.t(), dim=-1)  # (...,)
             code = self.codebook[ids]  # (..., D), a buffer: no gradient
@@ -130,6 +141,8 @@ class Quantizer(nn.Module):
     def _update(self, z: Tensor, ids: Tensor) -> int:
         """EMA codebook and usage update from (M, D) normalised z and their (M,) ids; returns revivals."""
         num = z.shape[0]
+        if self.data_init and int(self.num_updates) == 0:
+            ids = self._init_from_data(z)
         counts = torch.bincount(ids, minlength=self.vocab_size).float()  # (V,)
         sums = torch.zeros_like(self.codebook).index_add_(0, ids, z)  # (V, D)
         means = F.normalize(sums / counts.clamp_min(1.0).unsqueeze(1), dim=1)  # unused codes: zero rows
@@ -142,6 +155,14 @@ class Quantizer(nn.Module):
             revived = self._revive(z)
         self.num_updates += 1
         return revived
+
+    def _init_from_data(self, z: Tensor) -> Tensor:
+        """Replace every code by a batch vector (with replacement, jittered) and reassign `z`: a random codebook
+        is far from the encoder's first outputs, which then all pick one code and the tokens start constant."""
+        picks = torch.randint(0, z.shape[0], (self.vocab_size,), device=z.device)
+        jitter = 0.01 * torch.randn(self.vocab_size, self.code_dim, device=z.device)
+        self.codebook.copy_(F.normalize(z[picks] + jitter, dim=1))
+        return torch.argmax(z @ self.codebook.t(), dim=-1)
 
     def _revival_allowed(self, entropy: float) -> bool:
         if entropy < 1.0 or self.revival_window is None:

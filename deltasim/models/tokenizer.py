@@ -2,7 +2,8 @@
 
 The encoder sees the previous frame, a learnt action plane and the next frame, and describes what
 changed with K tokens (2x2 patches of the 8x8 latent map for K = 4). The decoder rebuilds the whole
-next frame from a CNN embedding of the previous frame, an action embedding and the quantised tokens.
+next frame from a CNN embedding of the previous frame, an action embedding and the quantised tokens; with
+`decoder="unet"` it also sees the previous-frame CNN's map at every resolution (`skip_decoder.py`).
 `BaseTokenizer` holds what the Delta and the IRIS-style ablation (`iris_tokenizer.py`) share: the
 quantizer, token embedding, burn-in and the reconstruction losses.
 """
@@ -20,6 +21,7 @@ from deltasim.config import ConvNetConfig, TokenizerConfig
 from deltasim.models.conv import FrameDecoder, FrameEncoder
 from deltasim.models.init import init_weights
 from deltasim.models.quantizer import Quantizer
+from deltasim.models.skip_decoder import SkipFrameDecoder
 
 FRAME_SIZE = 64
 """Observations are (3, 64, 64) frames with values in [0, 1]."""
@@ -210,12 +212,30 @@ class DeltaTokenizer(BaseTokenizer):
         self.latent_hw = hw
         c, a = config.image_channels, config.num_actions
         self.encoder_action_plane = nn.Embedding(a, FRAME_SIZE * FRAME_SIZE)
-        self.encoder = FrameEncoder(2 * c + 1, config.latent_dim, config.encoder)
+        encoder_in = 3 * c + 1 if config.encoder_sees_difference else 2 * c + 1
+        self.encoder = FrameEncoder(encoder_in, config.latent_dim, config.encoder)
         self.frame_cnn = FrameEncoder(c, config.frame_cnn_latent_dim, config.frame_cnn)
         self.decoder_action_embedding = nn.Embedding(a, config.action_channels * hw * hw)
         decoder_in = config.frame_cnn_latent_dim + config.action_channels + config.latent_dim
-        self.decoder = FrameDecoder(decoder_in, c, config.encoder)
+        self.decoder: FrameDecoder | SkipFrameDecoder
+        if config.decoder == "paper":
+            self.decoder = FrameDecoder(decoder_in, c, config.encoder)
+        elif config.decoder == "unet":
+            if tuple(config.frame_cnn.downsample) != tuple(config.encoder.downsample):
+                raise ValueError(
+                    f"decoder='unet' needs frame_cnn.downsample == encoder.downsample, got "
+                    f"{config.frame_cnn.downsample} and {config.encoder.downsample}"
+                )
+            self.decoder = SkipFrameDecoder(decoder_in, c, config.encoder, self.frame_cnn.stage_widths)
+        else:
+            raise ValueError(f"unknown decoder {config.decoder!r}; choose 'paper' or 'unet'")
         self.apply(init_weights)
+        if config.unit_scale_inputs:
+            # Unit-norm codes through N(0, 1) weights give unit-variance token channels; N(0, 1) embeddings
+            # give unit-variance action channels (nn.Embedding's own default).
+            nn.init.normal_(self.quantizer.post_quant_proj.weight, std=1.0)
+            nn.init.normal_(self.decoder_action_embedding.weight, std=1.0)
+            nn.init.normal_(self.encoder_action_plane.weight, std=1.0)
 
     def encode(self, prev: Tensor, action: Tensor, next: Tensor) -> TokenizerEncoding:
         """prev/next (N, 3, 64, 64) in [0, 1], action (N,) -> ids (N, K), q (N, K, token_dim), z (N, K, D)"""
@@ -224,7 +244,10 @@ class DeltaTokenizer(BaseTokenizer):
         check_frames("encode next", next, c)
         check_actions("encode action", action, (prev.shape[0],))
         plane = rearrange(self.encoder_action_plane(action), "n (h w) -> n 1 h w", h=FRAME_SIZE)
-        latent = self.encoder(torch.cat([prev, plane.to(prev.dtype), next], dim=1))  # (N, latent, 8, 8)
+        inputs = [prev, plane.to(prev.dtype), next]
+        if self.config.encoder_sees_difference:
+            inputs.append(next - prev)
+        latent = self.encoder(torch.cat(inputs, dim=1))  # (N, 2c + 1 [+ c], 64, 64) -> (N, latent, 8, 8)
         return self._quantize(patchify(latent, self.grid))
 
     def decode(self, prev: Tensor, action: Tensor, q: Tensor, clamp: bool = False) -> Tensor:
@@ -234,13 +257,18 @@ class DeltaTokenizer(BaseTokenizer):
         if tuple(q.shape) != (prev.shape[0], self.tokens_per_frame, self.token_dim):
             expected = (prev.shape[0], self.tokens_per_frame, self.token_dim)
             raise ValueError(f"decode: expected q of shape {expected}, got {tuple(q.shape)}")
-        frame_emb = self.frame_cnn(prev)  # (N, f, 8, 8)
+        skips: list[Tensor] = []
+        if isinstance(self.decoder, SkipFrameDecoder):
+            frame_emb, skips = self.frame_cnn.pyramid(prev)  # (N, f, 8, 8), one map per stage
+        else:
+            frame_emb = self.frame_cnn(prev)  # (N, f, 8, 8)
         act = rearrange(
             self.decoder_action_embedding(action), "n (c h w) -> n c h w", h=self.latent_hw, w=self.latent_hw
         )
         latent = unpatchify(q, self.grid, self.config.latent_dim)  # (N, latent, 8, 8)
         dtype = frame_emb.dtype
-        out = self.decoder(torch.cat([frame_emb, act.to(dtype), latent.to(dtype)], dim=1))  # (N, 3, 64, 64)
+        x = torch.cat([frame_emb, act.to(dtype), latent.to(dtype)], dim=1)  # (N, f + a + latent, 8, 8)
+        out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
         return quantize_pixels(out) if clamp else out
 
 

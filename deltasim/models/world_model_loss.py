@@ -4,7 +4,9 @@
 termination targets count on every real frame (the reward at t is the one the action at t earned, valid even
 on the last real frame of a segment cut mid-episode). Padding is made canonical at the input
 (`WorldModel._canonical_padding`) so padding content cannot leak into predictions. Weighted terms:
-total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends).
+total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends), where the reward
+and termination CEs are means weighted by `reward_event_weight` at nonzero rewards and `end_event_weight` at
+episode ends (1 and 1: the paper's plain means).
 """
 
 from __future__ import annotations
@@ -75,10 +77,12 @@ def world_model_losses(
     def masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
         return (x * w).sum() / w.sum().clamp(min=1.0)
 
-    latent_ce = masked_mean(ce_latents, valid_latents)
-    reward_ce = masked_mean(ce_rewards, valid_frames)
-    end_ce = masked_mean(ce_ends, valid_frames)
     c = model.config
+    reward_w = valid_frames * (1.0 + (c.reward_event_weight - 1.0) * (rewards != 0).float())  # (B, T)
+    end_w = valid_frames * (1.0 + (c.end_event_weight - 1.0) * terminated.float())  # (B, T)
+    latent_ce = masked_mean(ce_latents, valid_latents)
+    reward_ce = masked_mean(ce_rewards, reward_w)
+    end_ce = masked_mean(ce_ends, end_w)
     latents, rewards_loss, ends = (
         c.latents_weight * latent_ce,
         c.rewards_weight * reward_ce,

@@ -50,6 +50,11 @@ class ComponentTrainer:
         self.optimizer = make_adamw(module, config)
         self.steps = 0
 
+    def learning_rate(self) -> float:
+        """The learning rate of the next update: linear warm-up over `warmup_steps`, then `lr`."""
+        warmup = self.config.warmup_steps
+        return self.config.lr * min(1.0, (self.steps + 1) / warmup) if warmup > 0 else self.config.lr
+
     def losses(self, batch: Batch):
         """The component's typed loss output for a batch already on the device."""
         raise NotImplementedError
@@ -58,6 +63,8 @@ class ComponentTrainer:
         """One update on `batch`."""
         self.module.train()
         batch = batch.to(self.device)
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate()
         with autocast(self.device, self.bf16):
             losses = self.losses(batch)
         norm = optimizer_step(losses.total, self.module, self.optimizer, self.config.grad_clip)

@@ -1,7 +1,8 @@
 """Held-out evaluation of the tokenizer and the world model, and the reconstruction grid PNG.
 
-Tokenizer: L2 and worst-pixel squared error of clamped reconstructions of real transitions, codebook usage
-(share of codes used) and code entropy in bits. World model: its loss terms and metrics in eval mode
+Tokenizer: L2 and worst-pixel squared error of clamped reconstructions of real transitions beside copying the
+previous frame, the mean frame and decoding with shuffled tokens; codebook usage (share of codes used) and
+code entropy in bits. World model: its loss terms and metrics in eval mode
 (next-token CE, reward CE, termination accuracy, ...).
 """
 
@@ -27,33 +28,50 @@ def real_transitions(batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Te
 
 
 @torch.no_grad()
-def tokenizer_metrics(tokenizer, batches: list[Batch]) -> dict[str, float]:
-    """L2, worst-pixel error, codebook usage and entropy over the real transitions of `batches`."""
+def tokenizer_metrics(tokenizer, batches: list[Batch], seed: int = 0) -> dict[str, float]:
+    """Held-out tokenizer figures over the real transitions of `batches`, beside the trivial baselines.
+
+    `l2`: clamped reconstruction with the true tokens; `l2_shuffled_tokens`: the same with each transition's
+    tokens taken from another transition of its batch ("token information": equal to `l2` when the
+    tokens carry nothing); `l2_copy_previous`: predicting the previous frame; `l2_mean_frame`: predicting the
+    mean of these targets (the best constant image, so a strong form of the mean-frame baseline). Plus
+    worst-pixel error, codebook usage (share of codes used) and code entropy in bits.
+    """
     tokenizer.eval()
-    sq_sum, n_elems, worst, ids_all = 0.0, 0, [], []
+    gen = torch.Generator().manual_seed(seed)
+    sums: dict[str, float] = defaultdict(float)
+    n_elems, worst, ids_all, targets = 0, [], [], []
     for batch in batches:
         prev, action, nxt = real_transitions(batch)
-        if len(prev) == 0:
+        if len(prev) < 2:
             continue
         encoding = tokenizer.encode(prev, action, nxt)
         recon = tokenizer.decode(prev, action, encoding.q, clamp=True)
+        perm = torch.randperm(len(prev), generator=gen).to(prev.device)
+        shuffled = tokenizer.decode(prev, action, encoding.q[perm], clamp=True)
         err = (recon - nxt) ** 2  # (N, 3, 64, 64)
-        sq_sum += float(err.sum())
+        sums["l2"] += float(err.sum())
+        sums["l2_shuffled_tokens"] += float(((shuffled - nxt) ** 2).sum())
+        sums["l2_copy_previous"] += float(((prev - nxt) ** 2).sum())
         n_elems += err.numel()
         worst.append(err.flatten(1).max(dim=1).values)
         ids_all.append(encoding.ids.flatten())
+        targets.append(nxt)
     if not ids_all:
         return {}
+    target = torch.cat(targets)
+    sums["l2_mean_frame"] = float(((target - target.mean(dim=0, keepdim=True)) ** 2).sum())
     ids = torch.cat(ids_all)
     counts = torch.bincount(ids, minlength=tokenizer.vocab_size).double()
     probs = counts / counts.sum()
     nonzero = probs[probs > 0]
-    return {
-        "l2": sq_sum / n_elems,
+    out = {key: value / n_elems for key, value in sums.items()}
+    out.update({
         "max_pixel_error": float(torch.cat(worst).mean()),
         "codebook_usage": float((counts > 0).double().mean()),
         "codebook_entropy_bits": float(-(nonzero * nonzero.log2()).sum()),
-    }
+    })
+    return out
 
 
 @torch.no_grad()

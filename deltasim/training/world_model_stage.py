@@ -25,6 +25,13 @@ from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StartContexts, make_start_bank
 from deltasim.envs import make_real_env
+from deltasim.eval.rollout_fidelity import (
+    RealSegments,
+    RolloutFidelity,
+    mean_frame,
+    rollout_fidelity,
+    sample_segments,
+)
 from deltasim.models.build import WorldModelComponents, build_components
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
 from deltasim.training.evaluation import (
@@ -63,6 +70,9 @@ class WorldModelStageConfig:
     """Updates between held-out evaluations and saved training states."""
     eval_batches: int = 4
     """Held-out batches per evaluation."""
+    eval_rollouts: int = 32
+    """Held-out open-loop dreams per evaluation once the world model trains (real burn-in, then 15 real
+    actions; frame MSE beside copying the last frame and the mean frame, reward and end detection); 0: none."""
     log_every: int = 10
     """Updates between TensorBoard scalars."""
     seed: int = 0
@@ -212,8 +222,22 @@ class WorldModelStage:
         if self.wm_trainer.steps > 0:
             wm = world_model_metrics(self.wm_trainer, batches)
             metrics.update({f"world_model/{k}": v for k, v in wm.items()})
+            if self.stage.eval_rollouts > 0:
+                metrics.update({f"rollout/{k}": v for k, v in self._rollouts().summary().items()})
         save_reconstruction_grid(self.components.tokenizer, batches[0], self.run_dir / "reconstructions.png")
         return metrics
+
+    def _rollouts(self) -> RolloutFidelity:
+        """Open-loop fidelity on a fixed set of held-out segments (see `deltasim.eval.rollout_fidelity`)."""
+        segments, mean = self._rollout_data
+        return rollout_fidelity(self.components.tokenizer, self.components.world_model, segments, mean,
+                                device=self.device, seed=self.stage.seed)
+
+    @functools.cached_property
+    def _rollout_data(self) -> tuple[RealSegments, torch.Tensor]:
+        burn_in = self.config.actor_critic.burn_in
+        segments = sample_segments(self.store, self.eval_split, self.stage.eval_rollouts, burn_in, 15, seed=12345)
+        return segments, mean_frame(self.store, "train", num=500, seed=12345)
 
     @functools.cached_property
     def start_bank(self) -> StartContexts:

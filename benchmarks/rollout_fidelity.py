@@ -1,0 +1,87 @@
+"""Open-loop rollout fidelity of a checkpoint on an episode store's test split (worlds never trained on).
+
+    .venv/bin/python benchmarks/rollout_fidelity.py CKPT --store STORE [--segments 512] [--horizon 15]
+        [--out benchmarks/results/rollout_fidelity.json] [--png benchmarks/results/rollout_fidelity.png]
+
+From `--segments` real contexts the dream is primed with the real burn-in and fed the real future actions;
+per horizon h in {1, 2, 5, 10, 15} it reports the frame MSE of the dream, of copying the last context frame
+and of the training split's mean frame (bootstrap 95% intervals over segments), reward-event and termination
+precision/recall, the tokenizer's held-out figures (true vs shuffled tokens, copy, mean frame), and writes a
+PNG of real (upper) over dream (lower) strips. See `deltasim.eval.rollout_fidelity`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import torch
+
+from deltasim.checkpoint import load_checkpoint
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.registration import load_components
+from deltasim.eval.rollout_fidelity import (
+    HORIZONS,
+    mean_frame,
+    rollout_fidelity,
+    sample_segments,
+    save_strips,
+)
+from deltasim.training.evaluation import heldout_batches, tokenizer_metrics
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpt", type=Path)
+    parser.add_argument("--store", type=Path, required=True)
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--segments", type=int, default=512)
+    parser.add_argument("--horizon", type=int, default=15)
+    parser.add_argument("--tokenizer-batches", type=int, default=16, help="held-out batches of 8 x 8 frames")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=RESULTS / "rollout_fidelity.json")
+    parser.add_argument("--png", type=Path, default=RESULTS / "rollout_fidelity.png")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    ckpt = load_checkpoint(args.ckpt)
+    components = load_components(ckpt, "cpu")
+    store = EpisodeStore.open(args.store)
+    burn_in = ckpt.config.actor_critic.burn_in
+    segments = sample_segments(store, args.split, args.segments, burn_in, args.horizon, seed=args.seed)
+    mean = mean_frame(store, "train", seed=args.seed)
+    horizons = tuple(h for h in HORIZONS if h <= args.horizon)
+    fidelity = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
+                                seed=args.seed)
+    batches = heldout_batches(SegmentSampler(store, args.split, alpha=0.0, seed=args.seed + 1),
+                              args.tokenizer_batches, 8, 8, torch.device("cpu"))
+    tokenizer = tokenizer_metrics(components.tokenizer, batches, seed=args.seed)
+    args.png.parent.mkdir(parents=True, exist_ok=True)
+    save_strips(segments, fidelity, args.png)
+    result = {
+        "ckpt": str(args.ckpt), "store": str(args.store), "split": args.split,
+        "test_episodes": store.num_episodes(args.split), "burn_in": burn_in,
+        "rollout": fidelity.to_json(), "tokenizer": tokenizer,
+        "seconds": round(time.perf_counter() - start, 1), "threads": args.threads,
+        "load_average": os.getloadavg(), "cpu": platform.processor() or platform.machine(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    for name, per_h in fidelity.frame_mse.items():
+        print(f"{name:16s} " + "  ".join(f"h{h}: {v[0]:.4f} [{v[1]:.4f}, {v[2]:.4f}]" for h, v in per_h.items()))
+    print("rewards", json.dumps({k: round(v, 3) for k, v in fidelity.rewards.items()}))
+    print("terminations", json.dumps(fidelity.terminations))
+    print("tokenizer", json.dumps({k: round(v, 5) for k, v in tokenizer.items()}))
+    print(f"wrote {args.out} and {args.png}")
+
+
+if __name__ == "__main__":
+    main()
