@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 import torch
 
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
-from deltasim.config import DeltaIrisConfig, OptimConfig, make_config
+from deltasim.config import DeltaIrisConfig, OptimConfig, TokenizerConfig, make_config
 from deltasim.models.build import build_components
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.quantizer import Quantizer
@@ -21,9 +22,13 @@ RECIPE = dict(decoder="unet", encoder_sees_difference=True, unit_scale_inputs=Tr
               codebook_data_init=True)
 
 
+PAPER = {name: getattr(TokenizerConfig(), name) for name in RECIPE}
+
+
 def tiny(**overrides) -> DeltaIrisConfig:
+    """The tiny preset with the paper's tokenizer choices, then `overrides`."""
     config = make_config("tiny")
-    config.tokenizer = dataclasses.replace(config.tokenizer, **overrides)
+    config.tokenizer = dataclasses.replace(config.tokenizer, **{**PAPER, **overrides})
     return config
 
 
@@ -62,7 +67,8 @@ def test_unet_decoder_shapes_and_it_uses_the_previous_frame_at_full_resolution()
 def test_paper_decoder_is_the_default_and_unchanged() -> None:
     config = make_config("paper").tokenizer
     assert config.decoder == "paper" and not config.encoder_sees_difference and not config.standardize_codes
-    tokenizer = DeltaTokenizer(make_config("tiny").tokenizer)
+    assert make_config("cpu").tokenizer.decoder == make_config("tiny").tokenizer.decoder == "unet"
+    tokenizer = DeltaTokenizer(tiny().tokenizer)
     assert not isinstance(tokenizer.decoder, SkipFrameDecoder)
     assert tokenizer.encoder.net[0].in_channels == 7  # prev, action plane, next
     assert tokenizer.quantizer.standardize is None
@@ -132,6 +138,13 @@ def test_standardized_codes_keep_their_spread_when_inputs_barely_differ() -> Non
     spread_std = standardized(x).z.std(dim=0).mean()
     assert spread_std > 10 * spread_plain
     assert len(torch.unique(standardized(x).ids)) > 8
+    # Look-ups without gradient (burn-in, the dream) use the running statistics and move nothing.
+    running = standardized.standardize.running_mean.clone()
+    with torch.no_grad():
+        alone = standardized(x[:1]).ids
+        in_batch = standardized(x).ids[:1]
+    torch.testing.assert_close(standardized.standardize.running_mean, running)
+    torch.testing.assert_close(alone, in_batch)
 
 
 def test_data_init_sets_every_code_to_a_batch_vector_at_the_first_update() -> None:
@@ -179,3 +192,46 @@ def test_event_weights_rebalance_the_reward_and_end_losses() -> None:
     assert weighted.metrics["reward_ce"] != pytest.approx(float(plain.metrics["reward_ce"]))
     assert weighted.metrics["end_ce"] != pytest.approx(float(plain.metrics["end_ce"]))
     torch.testing.assert_close(weighted.latents, plain.latents)
+
+
+def block_episode(rng: np.random.Generator, length: int = 40):
+    """A flat-coloured frame in which, at every step, one of four 16x16 blocks (picked at random, not by the
+    action) takes a random colour: the previous frame and the action cannot tell which, the tokens can."""
+    from deltasim.data.episode import Episode
+
+    frames = np.zeros((length, 64, 64, 3), np.uint8)
+    frames[0] = rng.integers(0, 256, size=3)
+    for t in range(1, length):
+        frames[t] = frames[t - 1]
+        quadrant = rng.integers(4)
+        y, x = 32 * (quadrant // 2) + 8, 32 * (quadrant % 2) + 8
+        frames[t, y:y + 16, x:x + 16] = rng.integers(0, 256, size=3)
+    return Episode.from_arrays(frames, rng.integers(0, 17, size=length), np.zeros(length))
+
+
+def test_recipe_tokens_learn_to_carry_the_stochastic_delta(tmp_path) -> None:
+    """On a store whose every change is random, the recipe's tokens carry it within ~100 updates: decoding
+    with the true tokens beats decoding with tokens shuffled across the batch, on held-out episodes.
+    (Beating copy-the-previous-frame on Crafter takes ~1000 updates of the `cpu` preset: measured by the
+    world-model stage's held-out evaluation and `benchmarks/tokenizer_recipe.py`, too slow for the suite.)"""
+    from deltasim.data.sampler import SegmentSampler
+    from deltasim.data.store import EpisodeStore
+    from deltasim.training.evaluation import heldout_batches, tokenizer_metrics
+
+    rng = np.random.default_rng(0)
+    store = EpisodeStore.create(tmp_path / "blocks", env_id="crafter")
+    for split, count in (("train", 6), ("test", 2)):
+        for _ in range(count):
+            store.put(block_episode(rng), split=split)
+    torch.manual_seed(0)
+    config = make_config("tiny")
+    tokenizer = build_components(config).tokenizer
+    trainer = TokenizerTrainer(tokenizer, OptimConfig(lr=2e-3, warmup_steps=10), torch.device("cpu"), False)
+    sampler = SegmentSampler(store, "train", alpha=0.0, seed=0)
+    heldout = heldout_batches(SegmentSampler(store, "test", alpha=0.0, seed=1), 2, 8, 8, torch.device("cpu"))
+    before = tokenizer_metrics(tokenizer, heldout)
+    for _ in range(130):
+        trainer.train_step(sampler.sample("tokenizer", 4, 6))
+    after = tokenizer_metrics(tokenizer, heldout)
+    assert after["l2"] < before["l2"] / 2, (before["l2"], after["l2"])
+    assert after["l2_shuffled_tokens"] > 1.03 * after["l2"], after

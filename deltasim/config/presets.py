@@ -83,10 +83,20 @@ def _cpu() -> DeltaIrisConfig:
 
 def _tiny() -> DeltaIrisConfig:
     tiny_cnn = ConvNetConfig(channels=8, norm_groups=8)
+    tokenizer_cnn = ConvNetConfig(channels=8, norm_groups=2)
     return DeltaIrisConfig(
         preset="tiny",
-        tokenizer=TokenizerConfig(
-            encoder=tiny_cnn, frame_cnn=tiny_cnn, latent_dim=16, vocab_size=64, code_dim=16
+        tokenizer=TokenizerConfig(  # the `cpu` preset's recipe at test sizes
+            encoder=tokenizer_cnn,
+            frame_cnn=tokenizer_cnn,
+            latent_dim=16,
+            vocab_size=64,
+            code_dim=16,
+            decoder="unet",
+            encoder_sees_difference=True,
+            unit_scale_inputs=True,
+            standardize_codes=True,
+            codebook_data_init=True,
         ),
         world_model=WorldModelConfig(
             vocab_size=64,

@@ -33,6 +33,7 @@ class Batch:
     truncated: torch.Tensor  # (B, T) bool
     mask: torch.Tensor  # (B, T) bool, True where the step is real (not padding)
     episode_ids: torch.Tensor  # (B,) int64
+    starts: torch.Tensor  # (B,) int64 episode step of each segment's first position (< 0 with left padding)
 
     def to(self, device: torch.device | str, non_blocking: bool = False) -> Batch:
         """Copy of the batch with every tensor on `device`."""
@@ -160,6 +161,7 @@ class SegmentSampler:
             truncated=torch.from_numpy(truncated),
             mask=torch.from_numpy(mask),
             episode_ids=torch.from_numpy(episode_ids.copy()),
+            starts=torch.from_numpy(start.astype(np.int64)),
         )
 
     def state_dict(self) -> dict:

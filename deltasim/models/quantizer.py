@@ -37,8 +37,9 @@ class QuantizerOutput:
 class Quantizer(nn.Module):
     """Factorised cosine-similarity VQ with EMA codebook updates, usage tracking and dead-code revival.
 
-    The EMA, usage and revival updates run once per forward pass, only in train mode with gradients
-    enabled (so `torch.no_grad()` look-ups, e.g. burn-in, never move the codebook), and always in fp32.
+    The EMA, usage and revival updates (and, with `standardize`, batch statistics and their running means)
+    run once per forward pass, only in train mode with gradients enabled (so `torch.no_grad()` look-ups,
+    e.g. burn-in, never move the codebook and do not depend on the rest of their batch), and always in fp32.
     """
 
     def __init__(
@@ -121,9 +122,12 @@ class Quantizer(nn.Module):
             )
         lead = x.shape[:-1]
         h = self.pre_quant_proj(x).float()  # (..., D)
-        if self.standardize is not None:
+        if self.standardize is not None:  # batch statistics only where the codebook learns too
+            bn, learn = self.standardize, self.training and torch.is_grad_enabled()
             with torch.autocast(device_type=x.device.type, enabled=False):
-                h = self.standardize(h.reshape(-1, self.code_dim)).reshape(h.shape)
+                flat = F.batch_norm(h.reshape(-1, self.code_dim), bn.running_mean, bn.running_var,
+                                    training=learn, momentum=bn.momentum, eps=bn.eps)
+            h = flat.reshape(h.shape)
         z = F.normalize(h, dim=-1)  # (..., D) fp32
         with torch.autocast(device_type=x.device.type, enabled=False):
             ids = torch.argmax(z.detach() @ self.codebook.t(), dim=-1)  # (...,)

@@ -14,6 +14,7 @@ from torch import nn
 from deltasim.config import OptimConfig
 from deltasim.data.sampler import Batch
 from deltasim.training.optim import autocast, make_adamw, optimizer_step
+from deltasim.training.token_cache import TokenCache
 
 
 @dataclass
@@ -94,12 +95,17 @@ class WorldModelTrainer(ComponentTrainer):
     ) -> None:
         super().__init__(world_model, config, device, bf16)
         self.tokenizer = tokenizer
+        self.token_cache: TokenCache | None = None
+        """Set (by a caller that froze the tokenizer) to read tokens from the cache instead of re-encoding."""
 
     def losses(self, batch: Batch):
         frames = batch.float_frames()  # (B, T, 3, 64, 64)
-        self.tokenizer.eval()
-        with torch.no_grad():
-            tokens = self.tokenizer.burn_in(frames, batch.actions[:, :-1])  # (B, T-1, K)
+        if self.token_cache is not None:
+            tokens = self.token_cache.batch_tokens(batch)  # (B, T-1, K)
+        else:
+            self.tokenizer.eval()
+            with torch.no_grad():
+                tokens = self.tokenizer.burn_in(frames, batch.actions[:, :-1])  # (B, T-1, K)
         return self.module.compute_loss(
             frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens
         )

@@ -42,6 +42,7 @@ from deltasim.training.evaluation import (
 )
 from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
+from deltasim.training.token_cache import TokenCache
 
 
 @dataclass
@@ -88,6 +89,9 @@ class WorldModelStageConfig:
     `tokenizer_steps=0`, so several world models train on the same tokens)."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    cache_tokens: bool = True
+    """Encode each stored transition once with the frozen tokenizer for the world-model updates, instead of
+    re-encoding every batch (same tokens, about half of a world-model update's FLOPs saved)."""
 
     def resolved_run_dir(self) -> Path:
         """The run directory actually used."""
@@ -276,6 +280,8 @@ class WorldModelStage:
         )
         for name, trainer, total in plan:
             optim = trainer.config
+            if name == "world_model" and self.stage.cache_tokens and trainer.steps < total:
+                self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
             while trainer.steps < total:
                 start = time.perf_counter()
                 batch = self.sampler.sample(name, optim.batch_size, optim.seq_len)
