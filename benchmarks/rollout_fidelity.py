@@ -5,7 +5,8 @@
 
 From `--segments` real contexts the dream is primed with the real burn-in and fed the real future actions;
 per horizon h in {1, 2, 5, 10, 15} it reports the frame MSE of the dream, of copying the last context frame
-and of the training split's mean frame (bootstrap 95% intervals over segments), reward-event and termination
+and of the training split's mean frame (bootstrap 95% intervals over segments; the dream samples its
+Delta-tokens at temperature 1, as the env does, and a second row decodes the most likely tokens), reward-event and termination
 precision/recall, the tokenizer's held-out figures (true vs shuffled tokens, copy, mean frame), and writes a
 PNG of real (upper) over dream (lower) strips. See `deltasim.eval.rollout_fidelity`.
 """
@@ -37,6 +38,42 @@ from deltasim.training.evaluation import heldout_batches, tokenizer_metrics
 RESULTS = Path(__file__).parent / "results"
 
 
+def markdown(result: dict) -> str:
+    """Per-horizon frame MSE of the dream and the two baselines, detection scores and tokenizer figures."""
+    rollout, tok = result["rollout"], result["tokenizer"]
+    horizons = list(rollout["frame_mse"]["dream"])
+    lines = [
+        f"`{result['ckpt']}` on {rollout['segments']} held-out segments of `{result['store']}` ({result['split']} "
+        f"split, {result['test_episodes']} episodes): {result['burn_in']} real transitions of burn-in, then the real "
+        "actions. Frame MSE on [0, 1] pixels, mean [95% bootstrap interval] over segments:",
+        "",
+        "| predictor | " + " | ".join(f"h = {h}" for h in horizons) + " |",
+        "|---|" + "---|" * len(horizons),
+    ]
+    for name, per_h in rollout["frame_mse"].items():
+        cells = [f"{m:.4f} [{lo:.4f}, {hi:.4f}]" for m, lo, hi in (per_h[h] for h in horizons)]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    r, e = rollout["rewards"], rollout["terminations"]
+    lines += [
+        "",
+        "| events | real | imagined | found | recall | precision |",
+        "|---|---|---|---|---|---|",
+    ]
+    for sign in ("positive", "negative"):
+        lines.append(f"| reward {sign} (\|r\| > 0.05, same sign, same step) | {r[f'{sign}_real']:.0f} | "
+                     f"{r[f'{sign}_imagined']:.0f} | {r[f'{sign}_hits']:.0f} | {r[f'{sign}_recall']:.2f} | "
+                     f"{r[f'{sign}_precision']:.2f} |")
+    lines.append(f"| termination (within one step) | {e['real']:.0f} | {e['imagined']:.0f} | {e['hits']:.0f} | "
+                 f"{e['recall']:.2f} | {e['precision']:.2f} |")
+    lines += [
+        "",
+        f"Tokenizer on held-out transitions: L2 {tok['l2']:.5f} with the true tokens, {tok['l2_shuffled_tokens']:.5f} "
+        f"with shuffled tokens; copying the previous frame {tok['l2_copy_previous']:.5f}, the mean frame "
+        f"{tok['l2_mean_frame']:.5f}; {100 * tok['codebook_usage']:.1f}% of codes used.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("ckpt", type=Path)
@@ -61,6 +98,9 @@ def main() -> None:
     horizons = tuple(h for h in HORIZONS if h <= args.horizon)
     fidelity = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
                                 seed=args.seed)
+    greedy = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
+                              seed=args.seed, temperature=0.0)
+    fidelity.frame_mse["dream_greedy_tokens"] = greedy.frame_mse["dream"]
     batches = heldout_batches(SegmentSampler(store, args.split, alpha=0.0, seed=args.seed + 1),
                               args.tokenizer_batches, 8, 8, torch.device("cpu"))
     tokenizer = tokenizer_metrics(components.tokenizer, batches, seed=args.seed)
@@ -75,6 +115,7 @@ def main() -> None:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
+    args.out.with_suffix(".md").write_text(markdown(result))
     for name, per_h in fidelity.frame_mse.items():
         print(f"{name:16s} " + "  ".join(f"h{h}: {v[0]:.4f} [{v[1]:.4f}, {v[2]:.4f}]" for h, v in per_h.items()))
     print("rewards", json.dumps({k: round(v, 3) for k, v in fidelity.rewards.items()}))

@@ -31,3 +31,27 @@ def test_gym_make_without_ckpt_uses_the_default():
         if terminated or truncated:
             obs, _ = env.reset()
             agent.reset()
+
+
+def test_default_tokenizer_beats_copying_on_fresh_real_worlds(tmp_path):
+    """Fresh Crafter worlds (seeds never used for training): the shipped tokenizer reconstructs the next frame
+    better than copying the previous one, and its tokens carry information (shuffled tokens do worse)."""
+    import torch
+
+    from deltasim.data.collector import Collector
+    from deltasim.data.policies import RandomPolicy
+    from deltasim.data.sampler import SegmentSampler
+    from deltasim.data.store import EpisodeStore
+    from deltasim.dream.registration import load_components
+    from deltasim.envs import make_real_vector_env
+    from deltasim.training.evaluation import heldout_batches, tokenizer_metrics
+
+    store = EpisodeStore.create(tmp_path / "fresh", env_id="crafter")
+    env = make_real_vector_env("crafter", 2, seed=987_654)
+    Collector(env, store, split="test").collect(RandomPolicy(17, seed=5), num_steps=400, progress=False)
+    env.close()
+    tokenizer = load_components(load_checkpoint(DEFAULT), "cpu").tokenizer
+    batches = heldout_batches(SegmentSampler(store, "test", alpha=0.0, seed=0), 4, 8, 8, torch.device("cpu"))
+    m = tokenizer_metrics(tokenizer, batches)
+    assert m["l2"] < m["l2_copy_previous"], m
+    assert m["l2_shuffled_tokens"] > 1.1 * m["l2"], m

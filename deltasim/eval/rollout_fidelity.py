@@ -174,8 +174,9 @@ def termination_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndar
 @torch.no_grad()
 def rollout_fidelity(tokenizer, world_model, segments: RealSegments, mean: torch.Tensor,
                      horizons: tuple[int, ...] = HORIZONS, device: str | torch.device = "cpu",
-                     seed: int = 0, batch: int = 256) -> RolloutFidelity:
-    """Open-loop dream of every segment (real burn-in, then its real actions) against the real future."""
+                     seed: int = 0, batch: int = 256, temperature: float = 1.0) -> RolloutFidelity:
+    """Open-loop dream of every segment (real burn-in, then its real actions) against the real future;
+    `temperature` is the dream's Delta-token sampling temperature (0: greedy)."""
     n, horizon = segments.burn_in, segments.horizon
     if max(horizons) > horizon:
         raise ValueError(f"horizons {horizons} exceed the segments' horizon {horizon}")
@@ -185,7 +186,7 @@ def rollout_fidelity(tokenizer, world_model, segments: RealSegments, mean: torch
         rows = torch.arange(lo, min(lo + batch, len(starts)))
         env = DreamVectorEnv(tokenizer, world_model, StartBank(starts.select(rows)), num_envs=len(rows),
                              device=device, horizon=horizon + 1, autoreset_mode=AutoresetMode.DISABLED,
-                             tensor_mode=True, render_mode=None)
+                             tensor_mode=True, render_mode=None, temperature=temperature)
         env.reset(seed=seed + lo, options={"starts": starts.select(rows)})
         frames, rewards, ends = [], [], []
         with env.cnn_layout():
