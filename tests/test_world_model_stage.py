@@ -55,8 +55,18 @@ def test_stage_writes_loadable_checkpoint_and_metrics(store_dir, tmp_path):
         "tokenizer/max_pixel_error",
         "tokenizer/codebook_usage",
         "tokenizer/codebook_entropy_bits",
+        "tokenizer/l2_shuffled_tokens",
+        "tokenizer/l2_copy_previous",
+        "tokenizer/l2_mean_frame",
+        "rollout/mse_h1/dream",
+        "rollout/mse_h15/copy_last_frame",
+        "rollout/mse_h15/mean_frame",
+        "rollout/reward/recall",
+        "rollout/termination/real",
     ):
-        assert key in last and last[key] >= 0
+        assert key in last and not last[key] < 0, key  # NaN allowed where a tiny store has no events
+    assert last["rollout/mse_h1/copy_last_frame"] < last["rollout/mse_h15/copy_last_frame"]
+    assert "rollout/mse_h1/dream" not in history[0]  # the dream is measured once the world model trains
     assert any(k.startswith("world_model/") for k in last)
     assert (run_dir / "reconstructions.png").stat().st_size > 0
     assert list((run_dir / "tensorboard").iterdir())

@@ -1,0 +1,113 @@
+"""Update throughput of the three trainers: samples/s, GFLOP/s and share of the same run's fp32 peak.
+
+    .venv/bin/python benchmarks/training_speed.py --store runs/store [--presets cpu] [--threads 2] [--repeats 3]
+        [--out benchmarks/results/training_speed.json]
+
+For each preset: the tokenizer, world-model (with the token cache, as the world-model stage trains it, and
+without) and actor-critic updates on real segments of `--store`, timed as the median of `--repeats` updates
+after one warm-up. FLOPs per update are counted by `torch.utils.flop_counter.FlopCounterMode` (matmuls and
+convolutions, forward and backward); the peak is the faster of a 2048^3 fp32 matmul and a 64-channel
+channels_last 3x3 convolution measured in the same process (`imagination_probes.fp32_mix_kernels`). Run it
+alone on the machine (the load average is recorded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from imagination_probes import fp32_mix_kernels
+from torch.utils.flop_counter import FlopCounterMode
+
+from deltasim.config import make_config
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.starts import StoreStarts
+from deltasim.models.actor_critic import ActorCritic
+from deltasim.models.build import build_components
+from deltasim.training.actor_critic_trainer import ActorCriticTrainer
+from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
+from deltasim.training.token_cache import TokenCache
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def timed(step, repeats: int) -> tuple[float, float]:
+    """(median seconds of `step()` over `repeats` calls after a warm-up, FLOPs of one call)."""
+    step()
+    with FlopCounterMode(display=False) as counter:
+        step()
+    flops = counter.get_total_flops()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), float(flops)
+
+
+def measure(preset: str, store: EpisodeStore, repeats: int) -> dict:
+    """Rows of one preset: per trainer, seconds per update, samples/s and GFLOP/s."""
+    torch.manual_seed(0)
+    config = make_config(preset)
+    components = build_components(config)
+    device = torch.device("cpu")
+    sampler = SegmentSampler(store, "train", alpha=config.sampler.alpha, seed=0)
+    tok, wm = config.tokenizer_optim, config.world_model_optim
+    tok_trainer = TokenizerTrainer(components.tokenizer, tok, device, False)
+    wm_trainer = WorldModelTrainer(components.world_model, components.tokenizer, wm, device, False)
+    rows = {}
+
+    def row(name: str, step, samples: int, unit: str) -> None:
+        seconds, flops = timed(step, repeats)
+        rows[name] = {"s_per_update": round(seconds, 4), f"{unit}_per_s": round(samples / seconds, 1),
+                      "gflop_per_update": round(flops / 1e9, 2), "gflops_s": round(flops / seconds / 1e9, 1)}
+        print(preset, name, json.dumps(rows[name]), flush=True)
+
+    tok_batch = sampler.sample("tokenizer", tok.batch_size, tok.seq_len)
+    row("tokenizer", lambda: tok_trainer.train_step(tok_batch), tok.batch_size * (tok.seq_len - 1), "transitions")
+    wm_batch = sampler.sample("world_model", wm.batch_size, wm.seq_len)
+    row("world_model_reencoding", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len, "frames")
+    wm_trainer.token_cache = TokenCache(components.tokenizer, store, device)
+    wm_trainer.token_cache.batch_tokens(wm_batch)  # encode these episodes before timing, as in a long run
+    row("world_model_token_cache", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len, "frames")
+    ac = config.actor_critic
+    ac_trainer = ActorCriticTrainer(ActorCritic(ac), components.tokenizer, components.world_model,
+                                    StoreStarts(sampler, ac.burn_in), ac, "cpu", seed=0)
+    row("actor_critic", ac_trainer.train_step, ac.batch_size * ac.horizon, "imagined_steps")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--store", type=Path, required=True)
+    parser.add_argument("--presets", nargs="+", default=["cpu"], choices=["cpu", "paper"])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=RESULTS / "training_speed.json")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    store = EpisodeStore.open(args.store)
+    before = fp32_mix_kernels(torch.device("cpu"))
+    presets = {preset: measure(preset, store, args.repeats) for preset in args.presets}
+    after = fp32_mix_kernels(torch.device("cpu"))
+    peak = max(*before.values(), *after.values())
+    for rows in presets.values():
+        for r in rows.values():
+            r["share_of_peak"] = round(r["gflops_s"] / peak, 3)
+    result = {"threads": args.threads, "peak_gflops_s": round(peak, 1), "probes": {"before": before, "after": after},
+              "presets": presets, "load_average": [round(x, 2) for x in os.getloadavg()],
+              "cpu": platform.processor() or platform.machine()}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
