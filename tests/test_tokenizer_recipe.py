@@ -11,6 +11,7 @@ import torch
 
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, OptimConfig, TokenizerConfig, make_config
+from deltasim.config.presets import CPU_TOKENIZER_RECIPE
 from deltasim.models.build import build_components
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.quantizer import Quantizer
@@ -18,8 +19,7 @@ from deltasim.models.skip_decoder import SkipFrameDecoder
 from deltasim.models.tokenizer import DeltaTokenizer
 from deltasim.training.component_trainer import TokenizerTrainer
 
-RECIPE = dict(decoder="unet", encoder_sees_difference=True, unit_scale_inputs=True, standardize_codes=True,
-              codebook_data_init=True)
+RECIPE = CPU_TOKENIZER_RECIPE
 
 
 PAPER = {name: getattr(TokenizerConfig(), name) for name in RECIPE}

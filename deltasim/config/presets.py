@@ -19,6 +19,17 @@ def _paper() -> DeltaIrisConfig:
     return DeltaIrisConfig(preset="paper")
 
 
+CPU_TOKENIZER_RECIPE: dict[str, Any] = {
+    "decoder": "unet",
+    "encoder_sees_difference": True,
+    "unit_scale_inputs": True,
+    "standardize_codes": True,
+    "codebook_data_init": True,
+}
+"""The `TokenizerConfig` choices beyond the paper that make a Delta-tokenizer learn on a CPU budget (`cpu` and
+`tiny` presets; what each fixes: the fields' docs and benchmarks/README.md, "Tokenizer recipe")."""
+
+
 def _cpu() -> DeltaIrisConfig:
     # Measured on 2 AVX2 cores (fp32): tokenizer ~28 ms per transition (forward + backward), so batches of
     # 8 x 4 frames (24 transitions, ~0.7 s); the I-token CNN dominates world-model steps, so it is 8 wide
@@ -28,21 +39,9 @@ def _cpu() -> DeltaIrisConfig:
     quarter = ConvNetConfig(channels=16, norm_groups=4)
     return DeltaIrisConfig(
         preset="cpu",
-        # The tokenizer recipe that learns on a CPU budget (benchmarks/world_model_fidelity.py): a U-Net
-        # decoder that sees the previous frame at every resolution, the frame difference as encoder input,
-        # unit-scale token and action inputs, batch-standardised codes and a data-initialised codebook (each
-        # a fix for a measured failure: see their TokenizerConfig docs), lr 1e-3 after a warm-up. Short CPU
-        # runs collapse onto few codes; revival during the first updates keeps them in use.
-        tokenizer=TokenizerConfig(
-            encoder=quarter,
-            frame_cnn=quarter,
-            revival_window=600,
-            decoder="unet",
-            encoder_sees_difference=True,
-            unit_scale_inputs=True,
-            standardize_codes=True,
-            codebook_data_init=True,
-        ),
+        # The CPU tokenizer recipe (benchmarks/tokenizer_recipe.py), lr 1e-3 after a warm-up. Short CPU runs
+        # collapse onto few codes; revival during the first updates keeps them in use.
+        tokenizer=TokenizerConfig(encoder=quarter, frame_cnn=quarter, revival_window=600, **CPU_TOKENIZER_RECIPE),
         world_model=WorldModelConfig(
             transformer=TransformerConfig(num_layers=3, num_heads=4, embed_dim=256),
             frame_cnn=ConvNetConfig(channels=8, norm_groups=8),
@@ -87,16 +86,8 @@ def _tiny() -> DeltaIrisConfig:
     return DeltaIrisConfig(
         preset="tiny",
         tokenizer=TokenizerConfig(  # the `cpu` preset's recipe at test sizes
-            encoder=tokenizer_cnn,
-            frame_cnn=tokenizer_cnn,
-            latent_dim=16,
-            vocab_size=64,
-            code_dim=16,
-            decoder="unet",
-            encoder_sees_difference=True,
-            unit_scale_inputs=True,
-            standardize_codes=True,
-            codebook_data_init=True,
+            encoder=tokenizer_cnn, frame_cnn=tokenizer_cnn, latent_dim=16, vocab_size=64, code_dim=16,
+            **CPU_TOKENIZER_RECIPE,
         ),
         world_model=WorldModelConfig(
             vocab_size=64,
