@@ -57,10 +57,9 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
     """`num` segments with a start drawn uniformly over every (episode, step) that leaves a full burn-in; the
     future may run past the episode's end (those steps are invalid and carry the end)."""
     rng = np.random.default_rng(seed)
-    ids = store.ids(split)
-    if not ids:
+    ids, lengths = store.episode_lengths(split)  # frames per episode
+    if len(ids) == 0:
         raise ValueError(f"{store.root}: no {split} episodes")
-    lengths = np.array([store.info(i).length for i in ids])  # frames per episode
     room = np.maximum(lengths - burn_in - 1, 0)  # valid positions of the last context frame past burn_in
     if room.sum() == 0:
         raise ValueError(f"{store.root}: no {split} episode has more than {burn_in + 1} frames")
@@ -74,7 +73,7 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
     for s, e in enumerate(picks):
         start = int(rng.integers(0, room[e]))  # first context frame
         stop = min(start + t_total, int(lengths[e]))
-        data = store.read(ids[e], start, stop)
+        data = store.read(int(ids[e]), start, stop)
         m = stop - start
         frames[s, :m] = torch.from_numpy(np.ascontiguousarray(data["frames"]))
         frames[s, m:] = frames[s, m - 1]  # after the end: repeat the last frame (masked anyway)
@@ -89,13 +88,12 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
 def mean_frame(store: EpisodeStore, split: str = "train", num: int = 2000, seed: int = 0) -> torch.Tensor:
     """(64, 64, 3) float mean in [0, 1] of `num` frames drawn uniformly from `split`."""
     rng = np.random.default_rng(seed)
-    ids = store.ids(split)
-    lengths = np.array([store.info(i).length for i in ids])
+    ids, lengths = store.episode_lengths(split)
     picks = rng.choice(len(ids), size=num, p=lengths / lengths.sum())
     total = torch.zeros(64, 64, 3, dtype=torch.float64)
     for e in picks:
         t = int(rng.integers(0, lengths[e]))
-        total += torch.from_numpy(np.asarray(store.read(ids[e], t, t + 1)["frames"][0])).double()
+        total += torch.from_numpy(np.asarray(store.read(int(ids[e]), t, t + 1)["frames"][0])).double()
     return (total / num / 255.0).float()
 
 
@@ -184,10 +182,11 @@ def rollout_fidelity(tokenizer, world_model, segments: RealSegments, mean: torch
     dreams, d_rewards, d_ends = [], [], []
     for lo in range(0, len(starts), batch):
         rows = torch.arange(lo, min(lo + batch, len(starts)))
-        env = DreamVectorEnv(tokenizer, world_model, StartBank(starts.select(rows)), num_envs=len(rows),
+        chunk = starts.select(rows)
+        env = DreamVectorEnv(tokenizer, world_model, StartBank(chunk), num_envs=len(rows),
                              device=device, horizon=horizon + 1, autoreset_mode=AutoresetMode.DISABLED,
                              tensor_mode=True, render_mode=None, temperature=temperature)
-        env.reset(seed=seed + lo, options={"starts": starts.select(rows)})
+        env.reset(seed=seed + lo, options={"starts": chunk})
         frames, rewards, ends = [], [], []
         with env.cnn_layout():
             for h in range(horizon):
