@@ -64,6 +64,11 @@ class TokenizerConfig:
     decoder's and encoder's inputs start at unit scale. With the minGPT init (N(0, 0.02)) of the paper
     preset, unit-norm codes reach the decoder at ~0.02 per channel, beside a frame embedding of ~0.3: the
     decoder learns to ignore its tokens and its action, and the tokens carry no information."""
+    open_loop_fraction: float = 0.0
+    """Delta only. Share of each batch's segments on which the decoder trains as the dream uses it: the
+    segment's transitions decoded in order, each from the previous *decoded* frame instead of the real one
+    (`deltasim.models.open_loop_decoding`; the encoder still sees the real pair). 0: teacher forcing only,
+    as in the paper."""
     ema_decay: float = 0.99
     """Codebook EMA decay."""
     usage_decay: float = 0.98

@@ -25,6 +25,7 @@ CPU_TOKENIZER_RECIPE: dict[str, Any] = {
     "unit_scale_inputs": True,
     "standardize_codes": True,
     "codebook_data_init": True,
+    "open_loop_fraction": 0.5,
 }
 """The `TokenizerConfig` choices beyond the paper that make a Delta-tokenizer learn on a CPU budget (`cpu` and
 `tiny` presets; what each fixes: the fields' docs and benchmarks/README.md, "Tokenizer recipe")."""
@@ -50,10 +51,12 @@ def _cpu() -> DeltaIrisConfig:
             end_event_weight=4.0,
         ),
         tokenizer_optim=OptimConfig(
-            steps_first_epoch=600, steps_per_epoch=100, batch_size=12, seq_len=5, lr=1e-3, warmup_steps=100
+            steps_first_epoch=600, steps_per_epoch=100, batch_size=12, seq_len=5, lr=1e-3, warmup_steps=100,
+            cooldown_fraction=0.3,
         ),
         world_model_optim=OptimConfig(
-            steps_first_epoch=600, steps_per_epoch=100, batch_size=8, lr=3e-4, warmup_steps=100
+            steps_first_epoch=600, steps_per_epoch=100, batch_size=8, lr=3e-4, warmup_steps=100,
+            cooldown_fraction=0.3,
         ),
         # A C=16 CNN costs ~8 ms per 64x64 frame forward on these cores, so the actor-critic CNN is 8 wide.
         actor_critic=ActorCriticConfig(

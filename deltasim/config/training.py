@@ -24,6 +24,10 @@ class OptimConfig:
     """AdamW learning rate."""
     warmup_steps: int = 0
     """Updates over which the learning rate rises linearly from lr / warmup_steps to lr (0: none)."""
+    cooldown_fraction: float = 0.0
+    """Fraction of a run's planned updates, at its end, over which the learning rate falls linearly towards 0
+    (a warm-up / constant / cool-down schedule); used where the run's length is known
+    (`train_world_model.py`). 0: constant after the warm-up."""
     weight_decay: float = 0.01
     """Weight decay, applied to Linear weights only."""
     grad_clip: float = 10.0

@@ -20,6 +20,7 @@ from torch import Tensor, nn
 from deltasim.config import ConvNetConfig, TokenizerConfig
 from deltasim.models.conv import FrameDecoder, FrameEncoder
 from deltasim.models.init import init_weights
+from deltasim.models.open_loop_decoding import open_loop_reconstruct
 from deltasim.models.quantizer import Quantizer
 from deltasim.models.skip_decoder import SkipFrameDecoder
 
@@ -171,13 +172,16 @@ class BaseTokenizer(nn.Module):
             raise ValueError(
                 f"compute_loss: expected a bool mask of shape {(b, t)}, got {mask.dtype} {tuple(mask.shape)}"
             )
-        prev, action, target = self.training_samples(frames, actions, mask)  # (M, ...)
-        if target.shape[0] == 0:
+        if not (mask[:, :-1] & mask[:, 1:]).any():
             raise ValueError(
                 "compute_loss: the mask leaves no real sample (every transition touches padding)"
             )
-        enc = self.encode(prev, action, target)
-        recon = self.decode(prev, action, enc.q)  # (M, 3, 64, 64), unclamped
+        if self.config.open_loop_fraction > 0 and self.config.kind == "delta":
+            enc, recon, target = open_loop_reconstruct(self, frames, actions, mask, self.config.open_loop_fraction)
+        else:
+            prev, action, target = self.training_samples(frames, actions, mask)  # (M, ...)
+            enc = self.encode(prev, action, target)
+            recon = self.decode(prev, action, enc.q)  # (M, 3, 64, 64), unclamped
         delta = (target - recon.float()).flatten(1)  # (M, 3*64*64) fp32
         sq = delta.pow(2)
         l1_error, mse, worst = delta.abs().mean(), sq.mean(), sq.max(dim=1).values.mean()

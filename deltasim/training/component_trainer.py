@@ -50,11 +50,18 @@ class ComponentTrainer:
         self.bf16 = bf16
         self.optimizer = make_adamw(module, config)
         self.steps = 0
+        self.total_steps: int | None = None
+        """The run's planned updates, where known: the cool-down (`cooldown_fraction`) ends there."""
 
     def learning_rate(self) -> float:
-        """The learning rate of the next update: linear warm-up over `warmup_steps`, then `lr`."""
-        warmup = self.config.warmup_steps
-        return self.config.lr * min(1.0, (self.steps + 1) / warmup) if warmup > 0 else self.config.lr
+        """The learning rate of the next update: linear warm-up over `warmup_steps`, then `lr`, then (with
+        `total_steps` set) a linear cool-down over the last `cooldown_fraction` of the updates."""
+        cfg = self.config
+        scale = min(1.0, (self.steps + 1) / cfg.warmup_steps) if cfg.warmup_steps > 0 else 1.0
+        if self.total_steps is not None and cfg.cooldown_fraction > 0:
+            length = max(1.0, cfg.cooldown_fraction * self.total_steps)
+            scale *= min(1.0, max(0.0, self.total_steps - self.steps) / length)
+        return cfg.lr * scale
 
     def losses(self, batch: Batch):
         """The component's typed loss output for a batch already on the device."""
