@@ -9,14 +9,15 @@ import sys
 
 import tyro
 
+import deltasim  # noqa: F401  (first: sets the OpenMP wait policy before torch loads)
 from deltasim.checkpoint import CheckpointError
 from deltasim.data.store import StoreError
 from deltasim.training.dyna import TrainAgentConfig, train_agent
 
 if __name__ == "__main__":
-    options = tyro.cli(TrainAgentConfig)
     try:
+        options = tyro.cli(TrainAgentConfig)
         run_dir = train_agent(options)
-    except (StoreError, CheckpointError, ValueError) as err:
+    except (StoreError, CheckpointError, ValueError, OSError) as err:
         sys.exit(f"train_agent.py: {err}")
     print(f"run finished: {run_dir} (summary in {run_dir / 'summary.md'})")

@@ -160,6 +160,14 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         tensors = load_file(str(path), device=str(device))
     except (SafetensorError, OSError) as err:
         raise CheckpointError(f"{path}: tensors are unreadable ({err})") from err
-    return Checkpoint(
-        path=path, config=config, env_id=metadata["env_id"], tensors=tensors, provenance=provenance
-    )
+    env_id = metadata.get("env_id")
+    if env_id != config.env_id:
+        raise CheckpointError(
+            f"{path}: metadata says env {env_id!r} but its config says {config.env_id!r}; the file was edited "
+            "or written by something other than deltasim"
+        )
+    bad = [name for name, t in tensors.items() if t.is_floating_point() and not torch.isfinite(t).all()]
+    if bad:
+        more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+        raise CheckpointError(f"{path}: non-finite (NaN or inf) values in {', '.join(bad[:3])}{more}")
+    return Checkpoint(path=path, config=config, env_id=env_id, tensors=tensors, provenance=provenance)

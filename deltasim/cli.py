@@ -7,6 +7,7 @@ and adding it to `COMMANDS`.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,6 +108,8 @@ class Play:
     """Window scale (64 px frames)."""
     device: str = "cpu"
     """Device of the world model."""
+    threads: int | None = None
+    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
     seed: int | None = None
     """Seed of the first episode."""
     record_dir: Path = Path("recordings")
@@ -165,10 +168,19 @@ class Video:
     """Upscaling of the 64 px frames."""
     device: str = "cpu"
     """Device of the world model."""
+    threads: int | None = None
+    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
 
     def run(self) -> int:
         """Render and write the video."""
         from deltasim.video import make_video
+
+        if self.out.suffix.lower() not in (".mp4", ".gif"):  # before minutes of rendering
+            raise ValueError(f"--out {self.out} must end in .mp4 or .gif")
+        if self.steps < 1 or self.n < 1 or self.burn_in < 1 or self.fps < 1 or self.scale < 1:
+            raise ValueError("--steps, --n, --burn-in, --fps and --scale must be >= 1")
+        print(f"rendering {self.kind} video of {self.steps} dreamed steps (about a minute on 2 CPU cores) ...",
+              flush=True)
 
         path, frames = make_video(self.ckpt, self.out, self.kind, self.steps, self.burn_in, self.n, self.seed,
                                   self.fps, self.scale, self.device)
@@ -192,17 +204,26 @@ class Dream:
     """Dream episodes are truncated after this many steps."""
     device: str = "cpu"
     """Device of the world model."""
+    threads: int | None = None
+    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
     seed: int = 0
     """Seed of the dreams and the random actions."""
+    progress: bool = True
+    """Show a progress bar over the dreamed steps."""
 
     def run(self) -> int:
         """Dream and print returns, episode ends and imagined frames/s."""
         import time
 
         import numpy as np
+        from tqdm import tqdm
 
         from deltasim.dream.registration import make_dream_vector_env, resolve_checkpoint
 
+        if self.steps < 1 or self.num_envs < 1 or self.horizon < 1:
+            raise ValueError(
+                f"--steps, --num-envs and --horizon must be >= 1, got {self.steps}, {self.num_envs}, {self.horizon}"
+            )
         ckpt = resolve_checkpoint(self.ckpt, "crafter")
         env = make_dream_vector_env(ckpt, num_envs=self.num_envs, device=self.device, horizon=self.horizon)
         obs, _ = env.reset(seed=self.seed)
@@ -214,7 +235,7 @@ class Dream:
             policy = native_agent_from_checkpoint(ckpt, self.device).policy
         returns, ends, running, total = [], 0, np.zeros(self.num_envs), 0.0
         start = time.perf_counter()
-        for _ in range(self.steps):
+        for _ in tqdm(range(self.steps), desc=f"dreaming {self.num_envs} envs", disable=not self.progress):
             actions = policy(obs) if policy is not None else rng.integers(0, env.num_actions, self.num_envs)
             obs, rewards, terminated, truncated, _ = env.step(actions)
             running += rewards
@@ -239,8 +260,27 @@ COMMANDS: dict[str, type] = {"collect": Collect, "play": Play, "video": Video, "
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse `argv` (default: sys.argv[1:]) into a subcommand and run it; returns the exit code."""
+    """Parse `argv` (default: sys.argv[1:]) into a subcommand and run it; returns the exit code.
+
+    Errors the user can fix (a missing or bad checkpoint or store, a bad value, an unwritable path) are one
+    line on stderr naming the culprit and exit code 2, not a traceback."""
+    from deltasim.checkpoint import CheckpointError
+    from deltasim.data.store import StoreError
+
     command = tyro.extras.subcommand_cli_from_dict(
         COMMANDS, prog="python -m deltasim", args=None if argv is None else list(argv)
     )
-    return command.run()
+    name = next(k for k, v in COMMANDS.items() if isinstance(command, v))
+    threads = getattr(command, "threads", None)
+    if threads is not None:
+        if threads < 1:
+            print(f"deltasim {name}: --threads must be >= 1, got {threads}", file=sys.stderr)
+            return 2
+        import torch
+
+        torch.set_num_threads(threads)
+    try:
+        return command.run()
+    except (CheckpointError, StoreError, ValueError, OSError) as err:
+        print(f"deltasim {name}: {err}", file=sys.stderr)
+        return 2

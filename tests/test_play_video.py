@@ -69,10 +69,12 @@ def test_play_real_env_and_agent_hook(tmp_path):
 
 def test_dream_command(tiny_ckpt, capsys):
     from deltasim.checkpoint import CheckpointError
-    from deltasim.cli import main
+    from deltasim.cli import Dream, main
 
     assert main(["dream", "--ckpt", str(tiny_ckpt), "--num-envs", "3", "--steps", "5"]) == 0
     out = capsys.readouterr().out
     assert "dreamed 3 x 5 steps with random actions" in out and "imagined frames/s" in out
-    with pytest.raises(CheckpointError, match="actor_critic"):
-        main(["dream", "--ckpt", str(tiny_ckpt), "--steps", "1", "--agent"])
+    assert main(["dream", "--ckpt", str(tiny_ckpt), "--steps", "1", "--agent"]) == 2  # one line, no traceback
+    assert "actor_critic" in capsys.readouterr().err
+    with pytest.raises(CheckpointError, match="actor_critic"):  # the library itself raises
+        Dream(ckpt=tiny_ckpt, steps=1, agent=True).run()

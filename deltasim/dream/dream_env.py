@@ -18,6 +18,7 @@ where it cannot be built); all three are measured in `benchmarks/imagination.py`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -34,6 +35,21 @@ from deltasim.dream.imagination import BatchedImagination
 from deltasim.dream.starts import StartContexts, StartSource
 from deltasim.models.cnn_inference import channels_last_convs
 from deltasim.models.fused_norm import fused_group_norm_silu
+
+
+def parse_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
+    """An `AutoresetMode` from itself or any spelling of its name or value, case-insensitively
+    (`AutoresetMode.SAME_STEP`, "SAME_STEP", "same_step", "SameStep", "same-step")."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        key = mode.replace("_", "").replace("-", "").lower()
+        for member in AutoresetMode:
+            if key in (member.name.replace("_", "").lower(), member.value.lower()):
+                return member
+    names = ", ".join(m.name for m in AutoresetMode)
+    raise ValueError(f"autoreset_mode must be one of {names} (any case), got {mode!r}")
+
 
 CPU_CNN_CHUNK = 32
 """Default rows per CNN call on CPU (activations of 32 frames stay in cache; fastest measured here)."""
@@ -64,14 +80,16 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         """See the module docstring; `cnn_chunk` / `channels_last` / `fused_norm` None pick the device's
         default (CPU: 32 rows, channels_last, fused GroupNorm + SiLU; otherwise one call, the weights' own
         layout, PyTorch's ops)."""
-        if num_envs < 1 or horizon < 1 or temperature < 0:
-            raise ValueError(f"need num_envs >= 1, horizon >= 1, temperature >= 0; got {num_envs}, {horizon}, "
-                             f"{temperature}")
+        for name, value in (("num_envs", num_envs), ("horizon", horizon)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if isinstance(temperature, bool) or not isinstance(temperature, (int, float, np.number)) \
+                or not math.isfinite(temperature) or temperature < 0:
+            raise ValueError(f"temperature must be a finite number >= 0 (0: most likely tokens), got {temperature!r}")
+        num_envs, horizon, temperature = int(num_envs), int(horizon), float(temperature)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
-        if self.autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
-            raise ValueError(f"autoreset_mode must be NEXT_STEP, SAME_STEP or DISABLED, got {self.autoreset_mode}")
+        self.autoreset_mode = parse_autoreset_mode(autoreset_mode)
         self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": ["rgb_array"]}
         self.device = torch.device(device)
         self.num_envs, self.horizon, self.tensor_mode = num_envs, horizon, tensor_mode

@@ -66,6 +66,10 @@ def resolve_run(
 
     A fresh run uses `config` when given (programmatic use), else the preset; the env's action count and
     the `epochs` / `env_length` overrides are applied either way."""
+    for name in ("epochs", "env_length", "threads"):
+        value = getattr(options, name)
+        if value is not None and value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
     if options.resume is not None:
         path = options.resume / "config.json"
         if not path.is_file():
@@ -101,6 +105,10 @@ def resolve_run(
     config.tokenizer.num_actions = config.world_model.num_actions = config.actor_critic.num_actions = (
         num_actions
     )
+    if options.agent != "native":
+        from deltasim.training.sb3_agent import check_discrete_actions
+
+        check_discrete_actions(options.agent.partition(":")[2], num_actions)
     if options.epochs is not None:
         config.dyna.epochs = options.epochs
     if options.env_length is not None:

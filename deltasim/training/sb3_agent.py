@@ -46,6 +46,30 @@ def sb3_algorithm(name: str):
     return algo
 
 
+def check_discrete_actions(name: str, num_actions: int) -> None:
+    """ValueError unless SB3 algorithm `name` accepts a Discrete(num_actions) action space (SAC, TD3 and DDPG
+    are continuous-only). Asks the algorithm itself: builds it on a tiny Discrete-action env, no dream."""
+    import gymnasium
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    class _Probe(gymnasium.Env):
+        observation_space = gymnasium.spaces.Box(0.0, 1.0, (2,), np.float32)
+        action_space = gymnasium.spaces.Discrete(num_actions)
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros(2, np.float32), {}
+
+        def step(self, action):
+            return np.zeros(2, np.float32), 0.0, True, False, {}
+
+    algo = sb3_algorithm(name)
+    try:
+        algo("MlpPolicy", DummyVecEnv([_Probe]), device="cpu")
+    except AssertionError as err:  # SB3 asserts the supported action spaces
+        raise ValueError(f"sb3:{name} cannot act in a Discrete({num_actions}) action space ({err})") from None
+
+
 class SB3Agent:
     """Any SB3 algorithm with `CnnPolicy`, learning in a numpy-mode `DreamVectorEnv` through `SB3VecEnv`."""
 

@@ -11,20 +11,16 @@ import dataclasses
 import functools
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StartContexts, make_start_bank
-from deltasim.envs import make_real_env
 from deltasim.eval.rollout_fidelity import (
     RealSegments,
     RolloutFidelity,
@@ -43,73 +39,9 @@ from deltasim.training.evaluation import (
 from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
 from deltasim.training.token_cache import TokenCache
+from deltasim.training.world_model_stage_config import WorldModelStageConfig, resolve_model_config
 
-
-@dataclass
-class WorldModelStageConfig:
-    """Train a tokenizer and world model on an episode store."""
-
-    data: Path
-    """Episode store directory (from `python -m deltasim collect`)."""
-    out: Path = Path("world_model.safetensors")
-    """Checkpoint to write."""
-    preset: Literal["paper", "cpu", "tiny"] | None = None
-    """Model/optimisation preset; default `paper` on CUDA, `cpu` otherwise."""
-    device: str = "auto"
-    """`auto`, `cpu`, `cuda`, `cuda:1`, ..."""
-    tokenizer_steps: int | None = None
-    """Tokenizer updates (default: the preset's first-epoch steps)."""
-    world_model_steps: int | None = None
-    """World-model updates (default: the preset's first-epoch steps)."""
-    tokenizer_kind: Literal["delta", "iris"] = "delta"
-    """`iris` trains the IRIS-style ablation tokenizer (each frame alone)."""
-    iris_tokens: int = 16
-    """Tokens per frame of the IRIS ablation (16 or 64)."""
-    use_i_tokens: bool = True
-    """False: the world-model ablation without I-tokens."""
-    eval_every: int = 250
-    """Updates between held-out evaluations and saved training states."""
-    eval_batches: int = 4
-    """Held-out batches per evaluation."""
-    eval_rollouts: int = 32
-    """Held-out open-loop dreams per evaluation once the world model trains (real burn-in, then 15 real
-    actions; frame MSE beside copying the last frame and the mean frame, reward and end detection); 0: none."""
-    log_every: int = 10
-    """Updates between TensorBoard scalars."""
-    seed: int = 0
-    """Seed for torch, numpy and the sampler."""
-    run_dir: Path | None = None
-    """TensorBoard logs, PNGs, eval JSON and training state; default `<out>.run/`."""
-    resume: bool = False
-    """Continue from the training state in `run_dir`."""
-    init_from: Path | None = None
-    """Warm start: load `init_components` from this checkpoint before training (a resumed state wins)."""
-    init_components: tuple[str, ...] = ("tokenizer",)
-    """Components `init_from` provides: `tokenizer` and/or `world_model` (e.g. a trained tokenizer with
-    `tokenizer_steps=0`, so several world models train on the same tokens)."""
-    progress: bool = True
-    """Show a tqdm progress bar."""
-    cache_tokens: bool = True
-    """Encode each stored transition once with the frozen tokenizer for the world-model updates, instead of
-    re-encoding every batch (same tokens, about half of a world-model update's FLOPs saved)."""
-
-    def resolved_run_dir(self) -> Path:
-        """The run directory actually used."""
-        return self.run_dir or self.out.with_name(self.out.name + ".run")
-
-
-def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torch.device) -> DeltaIrisConfig:
-    """The preset for `device`, adapted to the env's action count and the ablation flags."""
-    config = make_config(stage.preset or ("paper" if device.type == "cuda" else "cpu"), env_id=env_id)
-    env = make_real_env(env_id)
-    num_actions = int(env.action_space.n)
-    env.close()
-    config.tokenizer.num_actions = config.world_model.num_actions = num_actions
-    config.tokenizer.kind = stage.tokenizer_kind
-    if stage.tokenizer_kind == "iris":
-        config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
-    config.world_model.use_i_tokens = stage.use_i_tokens
-    return config
+__all__ = ["WorldModelStage", "WorldModelStageConfig", "resolve_model_config", "train_world_model"]
 
 
 class WorldModelStage:
@@ -117,6 +49,8 @@ class WorldModelStage:
 
     def __init__(self, stage: WorldModelStageConfig) -> None:
         self.stage = stage
+        if stage.threads is not None:
+            torch.set_num_threads(stage.threads)
         self.device = resolve_device(stage.device)
         self.store = EpisodeStore.open(stage.data)
         self.config = resolve_model_config(stage, self.store.env_id, self.device)
@@ -279,7 +213,9 @@ class WorldModelStage:
             total=tok_total + wm_total, initial=done, disable=not self.stage.progress, desc="world model"
         )
         for name, trainer, total in plan:
+            bar.set_description(f"{name.replace('_', ' ')} updates")
             optim = trainer.config
+            trainer.total_steps = total
             if name == "world_model" and self.stage.cache_tokens and trainer.steps < total:
                 self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
             while trainer.steps < total:

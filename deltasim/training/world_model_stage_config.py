@@ -1,0 +1,92 @@
+"""The options of a world-model stage (`train_world_model.py`) and the model config they resolve to."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import torch
+
+from deltasim.config import DeltaIrisConfig, make_config
+from deltasim.envs import make_real_env
+
+
+@dataclass
+class WorldModelStageConfig:
+    """Train a tokenizer and world model on an episode store."""
+
+    data: Path
+    """Episode store directory (from `python -m deltasim collect`)."""
+    out: Path = Path("world_model.safetensors")
+    """Checkpoint to write."""
+    preset: Literal["paper", "cpu", "tiny"] | None = None
+    """Model/optimisation preset; default `paper` on CUDA, `cpu` otherwise."""
+    device: str = "auto"
+    """`auto`, `cpu`, `cuda`, `cuda:1`, ..."""
+    tokenizer_steps: int | None = None
+    """Tokenizer updates (default: the preset's first-epoch steps)."""
+    world_model_steps: int | None = None
+    """World-model updates (default: the preset's first-epoch steps)."""
+    tokenizer_kind: Literal["delta", "iris"] = "delta"
+    """`iris` trains the IRIS-style ablation tokenizer (each frame alone)."""
+    iris_tokens: int = 16
+    """Tokens per frame of the IRIS ablation (16 or 64)."""
+    use_i_tokens: bool = True
+    """False: the world-model ablation without I-tokens."""
+    eval_every: int = 250
+    """Updates between held-out evaluations and saved training states."""
+    eval_batches: int = 4
+    """Held-out batches per evaluation."""
+    eval_rollouts: int = 32
+    """Held-out open-loop dreams per evaluation once the world model trains (real burn-in, then 15 real
+    actions; frame MSE beside copying the last frame and the mean frame, reward and end detection); 0: none."""
+    log_every: int = 10
+    """Updates between TensorBoard scalars."""
+    seed: int = 0
+    """Seed for torch, numpy and the sampler."""
+    run_dir: Path | None = None
+    """TensorBoard logs, PNGs, eval JSON and training state; default `<out>.run/`."""
+    resume: bool = False
+    """Continue from the training state in `run_dir`."""
+    init_from: Path | None = None
+    """Warm start: load `init_components` from this checkpoint before training (a resumed state wins)."""
+    init_components: tuple[str, ...] = ("tokenizer",)
+    """Components `init_from` provides: `tokenizer` and/or `world_model` (e.g. a trained tokenizer with
+    `tokenizer_steps=0`, so several world models train on the same tokens)."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+    threads: int | None = None
+    """torch intra-op threads (default: torch's choice, all cores). See the README's "Threads" note."""
+    cache_tokens: bool = True
+    """Encode each stored transition once with the frozen tokenizer for the world-model updates, instead of
+    re-encoding every batch (same tokens, about half of a world-model update's FLOPs saved)."""
+
+    def __post_init__(self) -> None:
+        for name in ("tokenizer_steps", "world_model_steps"):
+            value = getattr(self, name)
+            if value is not None and value < 0:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+        for name, low in (("eval_every", 1), ("eval_batches", 1), ("log_every", 1), ("eval_rollouts", 0)):
+            if getattr(self, name) < low:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(self, name)}")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"--threads must be >= 1, got {self.threads}")
+
+    def resolved_run_dir(self) -> Path:
+        """The run directory actually used."""
+        return self.run_dir or self.out.with_name(self.out.name + ".run")
+
+
+def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torch.device) -> DeltaIrisConfig:
+    """The preset for `device`, adapted to the env's action count and the ablation flags."""
+    config = make_config(stage.preset or ("paper" if device.type == "cuda" else "cpu"), env_id=env_id)
+    env = make_real_env(env_id)
+    num_actions = int(env.action_space.n)
+    env.close()
+    config.tokenizer.num_actions = config.world_model.num_actions = num_actions
+    config.tokenizer.kind = stage.tokenizer_kind
+    if stage.tokenizer_kind == "iris":
+        config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
+    config.world_model.use_i_tokens = stage.use_i_tokens
+    return config
