@@ -74,7 +74,10 @@ class Collect:
             raise SystemExit(f"collect: {error}") from error
         try:
             frame_shape = tuple(envs.single_observation_space.shape)
-            store = EpisodeStore.create(self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape)
+            num_actions = int(envs.single_action_space.n)
+            store = EpisodeStore.create(
+                self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape, num_actions=num_actions
+            )
             policy = RandomPolicy(int(envs.single_action_space.n), seed=self.seed)
             report = Collector(envs, store, split=self.split).collect(
                 policy, num_steps=self.steps, progress=self.progress

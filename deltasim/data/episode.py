@@ -1,12 +1,15 @@
 """One episode of real experience as aligned numpy arrays, and its safetensors file format.
 
 File format (a plain safetensors file, readable by `safetensors.safe_open`): the five arrays of `Episode`
-and string metadata {format, version, episode_id, split, complete, env_id, achievements (JSON)}.
+and string metadata {format, version, episode_id, split, complete, env_id, achievements (JSON), crc32}.
+`crc32` is the CRC-32 of the whole data buffer (every array's bytes, in file order); files written before it
+existed have none and are read unchecked.
 """
 
 from __future__ import annotations
 
 import json
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -123,6 +126,18 @@ class Episode:
         return {name: getattr(self, name) for name in ARRAY_FIELDS}
 
 
+def check_values(episode: Episode, num_actions: int | None = None) -> None:
+    """ValueError unless every action is in [0, num_actions) (>= 0 if None) and every reward is finite."""
+    actions = episode.actions
+    if len(actions) and (actions.min() < 0 or (num_actions is not None and actions.max() >= num_actions)):
+        bad = int(actions[(actions < 0) | (actions >= (num_actions or np.iinfo(np.int64).max))][0])
+        allowed = f"[0, {num_actions})" if num_actions is not None else ">= 0"
+        raise ValueError(f"action {bad} is outside the store's action range {allowed}")
+    if not np.isfinite(episode.rewards).all():
+        step = int(np.flatnonzero(~np.isfinite(episode.rewards))[0])
+        raise ValueError(f"reward {episode.rewards[step]} at step {step} is not finite")
+
+
 EPISODE_FORMAT = "deltasim-episode"
 EPISODE_VERSION = 1
 _ST_DTYPES = {"frames": "U8", "actions": "I64", "rewards": "F32", "terminated": "BOOL", "truncated": "BOOL"}
@@ -141,11 +156,23 @@ class EpisodeHeader:
     split: str
     complete: bool
     achievements: dict[str, int]
+    crc32: int | None = None  # CRC-32 of the data buffer; None in files written before checksums
+    data_bytes: int = 0  # size of the data buffer
+
+
+def data_checksum(chunks) -> int:
+    """CRC-32 of byte chunks taken in order (what `crc32` in an episode header covers)."""
+    crc = 0
+    for chunk in chunks:
+        crc = zlib.crc32(chunk, crc)
+    return crc
 
 
 def encode_episode(episode: Episode, meta: dict[str, str]) -> list:
     """Serialise an episode as safetensors byte chunks: 8-byte length, JSON header, raw arrays."""
     arrays = [np.ascontiguousarray(getattr(episode, name)).reshape(-1) for name in _WRITE_ORDER]
+    chunks = [memoryview(a.view(np.uint8)) for a in arrays]
+    meta = {**meta, "crc32": str(data_checksum(chunks))}
     header: dict = {"__metadata__": {"format": EPISODE_FORMAT, "version": str(EPISODE_VERSION), **meta}}
     offset = 0
     for name, a in zip(_WRITE_ORDER, arrays, strict=True):
@@ -158,7 +185,7 @@ def encode_episode(episode: Episode, meta: dict[str, str]) -> list:
         offset += a.nbytes
     raw = json.dumps(header, separators=(",", ":")).encode()
     raw += b" " * (-len(raw) % 8)  # pad like safetensors does, so the data stays 8-byte aligned
-    return [len(raw).to_bytes(8, "little"), raw] + [memoryview(a.view(np.uint8)) for a in arrays]
+    return [len(raw).to_bytes(8, "little"), raw, *chunks]
 
 
 def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
@@ -181,6 +208,7 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
         version, episode_id = int(meta["version"]), int(meta["episode_id"])
         complete = {"true": True, "false": False}[meta["complete"]]
         achievements = {str(k): int(v) for k, v in json.loads(meta.get("achievements", "{}")).items()}
+        crc32 = int(meta["crc32"]) if "crc32" in meta else None
     except (KeyError, ValueError, TypeError, AttributeError) as e:
         raise ValueError(f"bad episode metadata {meta!r} ({type(e).__name__}: {e})") from None
     if version > EPISODE_VERSION:
@@ -209,7 +237,10 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
     for name, (shape, _) in entries.items():
         if length < 1 or shape[:1] != (length,) or len(shape) != (4 if name == "frames" else 1):
             raise ValueError(f"tensor {name!r} has shape {shape}, inconsistent with {length} steps")
-    return EpisodeHeader(length, 8 + n, entries, episode_id, str(meta.get("split")), complete, achievements)
+    data_bytes = max(offset + int(np.prod(shape, dtype=np.int64)) * FIELD_DTYPES[name].itemsize
+                     for name, (shape, offset) in entries.items())
+    return EpisodeHeader(length, 8 + n, entries, episode_id, str(meta.get("split")), complete, achievements,
+                         crc32, data_bytes)
 
 
 def read_header(path) -> EpisodeHeader:

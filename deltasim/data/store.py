@@ -6,17 +6,24 @@ Layout::
     root/{train,test}/000/000123.safetensors one episode; folder = id // 1000
 
 Each file is a plain safetensors file (no pickle) whose header metadata holds the format version, id, split,
-complete flag and achievements. Writes go to a temporary file in the same folder, are fsynced and then renamed
+complete flag, achievements and a CRC-32 of the data. Writes go to a temporary file in the same folder, are fsynced and then renamed
 over the target, so a killed process never leaves a half-written episode (see `deltasim.data.atomic_files`).
 Only headers are read when a store is opened (see `deltasim.data.store_index`); frames are memory-mapped on
 demand (a small LRU of open maps), so RAM does not grow with the store. Ids are never reused: new ids start
 above every id on disk and above the marker's `next_id`, which `EpisodeStore.clear` raises before it deletes
 (the marker file is handled by `deltasim.data.store_marker`).
+
+Integrity: `put` refuses actions outside the store's range and non-finite rewards; an episode's checksum is
+checked the first time a process reads it, and a mismatch (flipped bytes on disk) *fails clearly*: a
+StoreError naming the file, so training never runs on corrupt data (`verify()` checks a whole store up
+front; `train_world_model.py` and `train_agent.py` do so when they start). Delete or move the named file and
+the store opens without it.
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from collections import OrderedDict
 from pathlib import Path
 
@@ -29,6 +36,8 @@ from deltasim.data.episode import (
     FIELD_DTYPES,
     Episode,
     EpisodeHeader,
+    check_values,
+    data_checksum,
     encode_episode,
     parse_header,
 )
@@ -59,6 +68,8 @@ class EpisodeStore:
         self.root = root
         self.env_id: str = marker["env_id"]
         self.frame_shape: tuple[int, ...] = tuple(marker.get("frame_shape", (64, 64, 3)))
+        self.num_actions: int | None = marker.get("num_actions")
+        """Actions are in [0, num_actions); None for stores made without it (then only >= 0 is checked)."""
         self._index = StoreIndex(root, SPLITS, self.frame_shape)
         self._infos, self._corrupt = self._index.infos, self._index.corrupt  # shared, read-only here
         self.problems: list[str] = self._index.problems
@@ -76,10 +87,12 @@ class EpisodeStore:
         env_id: str,
         exist_ok: bool = False,
         frame_shape: tuple[int, ...] | None = None,
+        num_actions: int | None = None,
     ) -> EpisodeStore:
         """Create an empty store at `root` (an absent or empty folder); with exist_ok, open an existing one.
 
         frame_shape is the (H, W, C) of every frame, (64, 64, 3) if None; an existing store must match it.
+        num_actions (the env's action count) makes `put` refuse actions outside [0, num_actions).
         """
         root = Path(root)
         if (root / MARKER).exists():
@@ -92,8 +105,10 @@ class EpisodeStore:
                 raise StoreError(
                     f"{root} holds frames of shape {store.frame_shape}, not {tuple(frame_shape)}"
                 )
+            if num_actions is not None and store.num_actions not in (None, int(num_actions)):
+                raise StoreError(f"{root} holds actions of {store.num_actions} kinds, not {num_actions}")
             return store
-        marker = store_marker.new_marker(env_id, frame_shape)  # ValueError for a bad frame_shape
+        marker = store_marker.new_marker(env_id, frame_shape, num_actions)  # ValueError for bad sizes
         if root.exists() and (not root.is_dir() or any(root.iterdir())):
             raise StoreError(f"{root} exists and is not an empty folder; refusing to turn it into a store")
         root.mkdir(parents=True, exist_ok=True)
@@ -145,6 +160,7 @@ class EpisodeStore:
             raise ValueError(
                 f"frame shape {episode.frames.shape[1:]} does not match the store's {self.frame_shape}"
             )
+        check_values(episode, self.num_actions)
         if episode_id is None:
             episode_id = self._index.next_id
             while self.path_for(episode_id, "train").exists() or self.path_for(episode_id, "test").exists():
@@ -258,10 +274,29 @@ class EpisodeStore:
             header = parse_header(lambda offset, n: buf[offset : offset + n].tobytes(), len(buf))
         except (OSError, ValueError) as e:
             raise StoreError(f"cannot read episode file {info.path}: {e}") from None
+        data = buf[header.data_start : header.data_start + header.data_bytes]
+        if header.crc32 is not None and data_checksum([data]) != header.crc32:
+            raise StoreError(
+                f"corrupt episode file {info.path}: its data does not match the checksum in its header "
+                "(flipped or overwritten bytes); delete or move the file and the store indexes without it"
+            )
         self._maps[episode_id] = (header, buf)
         while len(self._maps) > _MAX_OPEN_MAPS:
             self._maps.popitem(last=False)
         return header, buf
+
+    def verify(self, split: str | None = None) -> list[str]:
+        """Read every episode of `split` (both if None) once and check its checksum; returns one problem per
+        bad file (path and reason), also given as a warning each. Files without a checksum are only parsed."""
+        problems = []
+        for s in SPLITS if split is None else (split,):
+            for episode_id in self.ids(s):
+                try:
+                    self._mapped(episode_id)
+                except StoreError as err:
+                    problems.append(str(err))
+                    warnings.warn(str(err), stacklevel=2)
+        return problems
 
     def read(self, episode_id: int, start: int, stop: int) -> dict[str, np.ndarray]:
         """Copy of steps [start, stop) of an episode, keyed like the Episode arrays; only that part is read."""

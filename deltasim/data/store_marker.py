@@ -3,8 +3,10 @@
 It is a small JSON object::
 
     {"format": "deltasim-episode-store", "version": 1, "env_id": "...", "frame_shape": [H, W, C],
-     "next_id": N}
+     "num_actions": A, "next_id": N}
 
+`num_actions` is optional (stores made before it have none): with it, `EpisodeStore.put` refuses actions
+outside [0, A).
 `next_id` is optional: it is written only when `EpisodeStore.clear` deletes episodes, and is the id floor
 below which no new episode id may be handed out (so ids of deleted episodes are never reused). Every write
 is atomic (see `deltasim.data.atomic_files`), so a killed process leaves the old or the new marker, never a
@@ -27,20 +29,21 @@ class StoreError(Exception):
     """A problem with an episode store or one of its files; the message names the path and the problem."""
 
 
-def new_marker(env_id: str, frame_shape: tuple[int, ...] | None = None) -> dict:
-    """The marker of a fresh store for `env_id` whose frames are (H, W, C) = `frame_shape`, (64, 64, 3) if None.
+def new_marker(env_id: str, frame_shape: tuple[int, ...] | None = None, num_actions: int | None = None) -> dict:
+    """The marker of a fresh store for `env_id` whose frames are (H, W, C) = `frame_shape`, (64, 64, 3) if None,
+    and whose actions are in [0, num_actions) (unchecked if None).
 
-    ValueError if `frame_shape` is not three positive sizes.
+    ValueError if `frame_shape` is not three positive sizes or `num_actions` is not positive.
     """
     frame_shape = (64, 64, 3) if frame_shape is None else tuple(int(s) for s in frame_shape)
     if len(frame_shape) != 3 or min(frame_shape) < 1:
         raise ValueError(f"frame_shape must be (H, W, C) with positive sizes, got {frame_shape}")
-    return {
-        "format": STORE_FORMAT,
-        "version": STORE_VERSION,
-        "env_id": env_id,
-        "frame_shape": list(frame_shape),
-    }
+    marker = {"format": STORE_FORMAT, "version": STORE_VERSION, "env_id": env_id, "frame_shape": list(frame_shape)}
+    if num_actions is not None:
+        if int(num_actions) < 1:
+            raise ValueError(f"num_actions must be positive, got {num_actions}")
+        marker["num_actions"] = int(num_actions)
+    return marker
 
 
 def write_marker(root: Path, marker: dict) -> None:
