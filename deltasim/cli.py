@@ -43,6 +43,11 @@ class Collect:
     20000)."""
     progress: bool = True
     """Show a progress bar."""
+    flush_every: int = 512
+    """Also write the running episodes (as incomplete) every that many steps, all envs together, so a kill
+    loses at most that many steps: finished episodes are in the store, running ones up to the last write
+    as incomplete episodes (0: write running episodes only at the end). Each write rewrites the running
+    episodes' files: every 512 steps made a 2 000-step random Crafter collection ~1.6x slower."""
     report_json: Path | None = None
     """Also write the collection report as JSON to this file."""
 
@@ -53,6 +58,8 @@ class Collect:
         from deltasim.data.store import EpisodeStore
         from deltasim.envs import make_real_vector_env, split_env_kwargs
 
+        if self.flush_every < 0:
+            raise SystemExit(f"--flush-every must be >= 0, got {self.flush_every}")
         if self.steps <= 0 or self.num_envs <= 0:
             raise SystemExit(f"--steps and --num-envs must be positive, got {self.steps} and {self.num_envs}")
         if not 0.0 <= self.epsilon <= 1.0:
@@ -79,7 +86,8 @@ class Collect:
                 self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape, num_actions=num_actions
             )
             policy = RandomPolicy(int(envs.single_action_space.n), seed=self.seed)
-            report = Collector(envs, store, split=self.split).collect(
+            flush = self.flush_every if self.flush_every > 0 else None
+            report = Collector(envs, store, split=self.split, flush_every=flush).collect(
                 policy, num_steps=self.steps, progress=self.progress
             )
         finally:
