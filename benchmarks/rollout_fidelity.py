@@ -4,7 +4,8 @@
         [--out benchmarks/results/rollout_fidelity.json] [--png benchmarks/results/rollout_fidelity.png]
 
 From `--segments` real contexts the dream is primed with the real burn-in and fed the real future actions;
-per horizon h in {1, 2, 5, 10, 15} it reports the frame MSE of the dream, of copying the last context frame
+per horizon h in {1, 2, 5, 10, 15} it reports the frame MSE of the dream, of the tokenizer alone decoding
+the real Δ-tokens open loop (decoder drift without world-model error), of copying the last context frame
 and of the training split's mean frame (bootstrap 95% intervals over segments; the dream samples its
 Delta-tokens at temperature 1, as the env does, and a second row decodes the most likely tokens), reward-event and termination
 precision/recall, the tokenizer's held-out figures (true vs shuffled tokens, copy, mean frame), and writes a
@@ -53,6 +54,13 @@ def markdown(result: dict) -> str:
     for name, per_h in rollout["frame_mse"].items():
         cells = [f"{m:.4f} [{lo:.4f}, {hi:.4f}]" for m, lo, hi in (per_h[h] for h in horizons)]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "`dream`: Δ-tokens sampled as the env does; `dream_greedy_tokens`: the most likely Δ-tokens; "
+        "`tokenizer_open_loop`: no world model, the *real* transitions' Δ-tokens decoded by the tokenizer from its "
+        "own previous decoded frame (the dream's decoder drift alone); `copy_last_frame` / `mean_frame`: the "
+        "baselines (last context frame; the training split's mean frame).",
+    ]
     r, e = rollout["rewards"], rollout["terminations"]
     lines += [
         "",
@@ -99,7 +107,7 @@ def main() -> None:
     fidelity = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
                                 seed=args.seed)
     greedy = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
-                              seed=args.seed, temperature=0.0)
+                              seed=args.seed, temperature=0.0, tokenizer_row=False)
     fidelity.frame_mse["dream_greedy_tokens"] = greedy.frame_mse["dream"]
     batches = heldout_batches(SegmentSampler(store, args.split, alpha=0.0, seed=args.seed + 1),
                               args.tokenizer_batches, 8, 8, torch.device("cpu"))

@@ -18,6 +18,7 @@ from deltasim.eval.rollout_fidelity import (
     sample_segments,
     save_strips,
     termination_detection,
+    true_token_rollout,
 )
 
 
@@ -101,7 +102,24 @@ def test_real_segments_from_a_store_and_a_real_tiny_dream(crafter_store, tiny_ck
     assert mean.shape == (64, 64, 3) and 0.0 < float(mean.mean()) < 1.0
     components = load_components(load_checkpoint(tiny_ckpt), "cpu")
     fid = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons=(1, 5))
-    assert set(fid.frame_mse) == {"dream", "copy_last_frame", "mean_frame"}
+    assert set(fid.frame_mse) == {"dream", "copy_last_frame", "mean_frame", "tokenizer_open_loop"}
     assert all(np.isfinite(fid.frame_mse["dream"][1]))
     with pytest.raises(ValueError, match="exceed"):
         rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons=(1, 6))
+
+
+@torch.no_grad()
+def test_true_token_rollout_is_the_tokenizer_chained_on_its_own_frames(crafter_store, tiny_ckpt) -> None:
+    """Step 1 is the plain reconstruction from the real last context frame; step 2 decodes from step 1's output."""
+    segments = sample_segments(EpisodeStore.open(crafter_store), "test", num=3, burn_in=2, horizon=3, seed=1)
+    tok = load_components(load_checkpoint(tiny_ckpt), "cpu").tokenizer.eval()
+    rolled = true_token_rollout(tok, segments)
+    assert rolled.shape == (3, 3, 64, 64, 3)
+    real = segments.frames.permute(0, 1, 4, 2, 3).float() / 255.0  # (S, T, 3, 64, 64)
+    a1, a2 = segments.actions[:, 2], segments.actions[:, 3]
+    first = tok.decode(real[:, 2], a1, tok.encode(real[:, 2], a1, real[:, 3]).q, clamp=True)
+    torch.testing.assert_close(rolled[:, 0], first.permute(0, 2, 3, 1), atol=1e-5, rtol=0)
+    second = tok.decode(first, a2, tok.encode(real[:, 3], a2, real[:, 4]).q, clamp=True)
+    torch.testing.assert_close(rolled[:, 1], second.permute(0, 2, 3, 1), atol=1e-5, rtol=0)
+    teacher = tok.decode(real[:, 3], a2, tok.encode(real[:, 3], a2, real[:, 4]).q, clamp=True)
+    assert not torch.allclose(second, teacher, atol=1e-3)  # it is not the one-step reconstruction

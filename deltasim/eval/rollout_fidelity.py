@@ -103,7 +103,8 @@ class RolloutFidelity:
 
     horizons: tuple[int, ...]
     frame_mse: dict[str, dict[int, tuple[float, float, float]]]
-    """`dream`, `copy_last_frame`, `mean_frame` -> horizon -> (mean, 2.5%, 97.5%)."""
+    """`dream`, `tokenizer_open_loop` (true tokens, see `true_token_rollout`), `copy_last_frame`, `mean_frame`
+    -> horizon -> (mean, 2.5%, 97.5%)."""
     rewards: dict[str, float]
     """Reward-event precision / recall overall and by sign, and the counts behind them."""
     terminations: dict[str, float]
@@ -170,11 +171,35 @@ def termination_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndar
 
 
 @torch.no_grad()
+def true_token_rollout(tokenizer, segments: RealSegments, device: str | torch.device = "cpu",
+                       batch: int = 256) -> torch.Tensor:
+    """The tokenizer alone, open loop: each future frame decoded from the *real* transition's Δ-tokens but the
+    previously *decoded* frame, as the dream's decoder is used: (S, H, 64, 64, 3) float in [0, 1]. Its error
+    is the dream's decoder drift without any world-model error."""
+    n, horizon = segments.burn_in, segments.horizon
+    tokenizer = tokenizer.eval()
+    out = []
+    for lo in range(0, len(segments.frames), batch):
+        real = rearrange(segments.frames[lo:lo + batch], "s t h w c -> s t c h w").to(device).float() / 255.0
+        actions = segments.actions[lo:lo + batch].to(device)
+        prev, decoded = real[:, n], []
+        for h in range(horizon):
+            a = actions[:, n + h]
+            q = tokenizer.encode(real[:, n + h], a, real[:, n + h + 1]).q
+            prev = tokenizer.decode(prev, a, q, clamp=True)
+            decoded.append(prev.float().cpu())
+        out.append(rearrange(torch.stack(decoded, 1), "s t c h w -> s t h w c"))
+    return torch.cat(out)
+
+
+@torch.no_grad()
 def rollout_fidelity(tokenizer, world_model, segments: RealSegments, mean: torch.Tensor,
                      horizons: tuple[int, ...] = HORIZONS, device: str | torch.device = "cpu",
-                     seed: int = 0, batch: int = 256, temperature: float = 1.0) -> RolloutFidelity:
+                     seed: int = 0, batch: int = 256, temperature: float = 1.0,
+                     tokenizer_row: bool = True) -> RolloutFidelity:
     """Open-loop dream of every segment (real burn-in, then its real actions) against the real future;
-    `temperature` is the dream's Delta-token sampling temperature (0: greedy)."""
+    `temperature` is the dream's Delta-token sampling temperature (0: greedy); `tokenizer_row` adds the
+    tokenizer-alone open loop (`true_token_rollout`)."""
     n, horizon = segments.burn_in, segments.horizon
     if max(horizons) > horizon:
         raise ValueError(f"horizons {horizons} exceed the segments' horizon {horizon}")
@@ -206,6 +231,8 @@ def rollout_fidelity(tokenizer, world_model, segments: RealSegments, mean: torch
         "copy_last_frame": segments.frames[:, n:n + 1].float().expand_as(real) / 255.0,
         "mean_frame": mean.to(real.dtype).expand_as(real),
     }
+    if tokenizer_row:
+        predictors["tokenizer_open_loop"] = true_token_rollout(tokenizer, segments, device, batch)
     rng = np.random.default_rng(seed)
     frame_mse: dict[str, dict[int, tuple[float, float, float]]] = {}
     for name, pred in predictors.items():
