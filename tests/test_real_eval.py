@@ -26,3 +26,11 @@ def test_bad_arguments_and_no_finished_episode():
         evaluate_policy(RandomPolicy(17), "crafter", num_envs=1, num_episodes=0)
     with pytest.raises(ValueError, match="no episode"):
         evaluate_policy(RandomPolicy(17), "crafter", num_envs=1, num_episodes=1, max_steps=5, length=50)
+
+
+def test_progress_bar_counts_finished_episodes(capsys):
+    evaluate_policy(RandomPolicy(17, seed=0), "crafter", num_envs=2, num_episodes=3, seed=0, length=5, progress=True)
+    err = capsys.readouterr().err
+    assert "real crafter evaluation episodes" in err and "3/3" in err
+    evaluate_policy(RandomPolicy(17, seed=0), "crafter", num_envs=2, num_episodes=3, seed=0, length=5)
+    assert "evaluation episodes" not in capsys.readouterr().err  # off by default (library use)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from deltasim.data.policies import Policy, reset_policy
 from deltasim.eval.crafter_score import ACHIEVEMENTS, CrafterSummary, summarize
@@ -58,12 +59,14 @@ def evaluate_policy(
     seed: int = 0,
     vectorization_mode: Literal["sync", "async"] = "sync",
     max_steps: int | None = None,
+    progress: bool = False,
     **env_kwargs: Any,
 ) -> RealEvaluation:
     """Run `policy` in `num_envs` real envs (seeded from `seed`) until `num_episodes` episodes have finished.
 
     `max_steps` (all envs together) is a safety limit; ValueError if it stops the evaluation before any
-    episode finished. `env_kwargs` go to the env (e.g. `length=` for shorter Crafter episodes).
+    episode finished. `env_kwargs` go to the env (e.g. `length=` for shorter Crafter episodes). `progress`
+    shows a bar over the finished episodes.
     """
     if num_envs < 1 or num_episodes < 1:
         raise ValueError(
@@ -83,6 +86,7 @@ def evaluate_policy(
     env = make_real_vector_env(
         env_id, num_envs, seed=seed, vectorization_mode=vectorization_mode, **env_kwargs
     )
+    bar = tqdm(total=num_episodes, desc=f"real {env_id} evaluation episodes", disable=not progress, leave=False)
     try:
         obs, _ = env.reset()
         reset_policy(policy, np.arange(num_envs))
@@ -102,10 +106,12 @@ def evaluate_policy(
                     returns.append(float(running_return[i]))
                     lengths.append(int(running_length[i]))
                     done[i] += 1
+                    bar.update(1)
                 running_return[i], running_length[i] = 0.0, 0
             if len(ended):
                 reset_policy(policy, ended)
     finally:
+        bar.close()
         env.close()
     if not returns:
         raise ValueError(f"evaluate_policy: no episode of {env_id!r} finished within max_steps={max_steps}")

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from einops import rearrange
 from torch import nn
+from tqdm.auto import tqdm
 
 from deltasim.config import DeltaIrisConfig
 from deltasim.dream.starts import StoreStarts
@@ -132,11 +133,15 @@ class NativeAgent:
         net = ActorCritic(self.config)
         self.trainer = ActorCriticTrainer(net, tokenizer, world_model, starts, self.config, device, seed)
         self.starts = starts
+        self.progress = False
+        """Show a progress bar over each epoch's updates (the Dyna loop sets it from --progress)."""
 
     def train_in_dream(self, update_counts: bool) -> dict[str, float]:
         """`steps_per_epoch` actor-critic updates."""
         self.starts.update_counts = update_counts
-        return mean_metrics([self.trainer.train_step() for _ in range(self.config.steps_per_epoch)])
+        steps = tqdm(range(self.config.steps_per_epoch), desc="actor-critic updates in the dream",
+                     disable=not self.progress, leave=False)
+        return mean_metrics([self.trainer.train_step() for _ in steps])
 
     def policy(self, num_envs: int, temperature: float = 1.0, seed: int = 0) -> ActorCriticPolicy:
         """The online network acting in real envs (sampling at `temperature`)."""

@@ -80,6 +80,7 @@ class DynaLoop:
             opts.seed,
             self.run_dir / "tensorboard" / "sb3",
         )
+        self.agent.progress = opts.progress
         self.env_kwargs = split_env_kwargs(self.config.env_id, "train", dyna.env_length)
         self.test_env_kwargs = split_env_kwargs(self.config.env_id, "test", dyna.env_length)
         self.state = RunState(self.run_dir)
@@ -235,6 +236,7 @@ class DynaLoop:
             dyna.eval_episodes,
             seed=self._seed(5, epoch),
             vectorization_mode=dyna.vectorization,
+            progress=self.options.progress,
             **self.test_env_kwargs,
         )
         frames, env_id = self.store.num_frames("train"), self.config.env_id
