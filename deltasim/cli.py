@@ -235,8 +235,9 @@ class Dream:
             raise ValueError(
                 f"--steps, --num-envs and --horizon must be >= 1, got {self.steps}, {self.num_envs}, {self.horizon}"
             )
-        ckpt = resolve_checkpoint(self.ckpt, "crafter")
-        env = make_dream_vector_env(ckpt, num_envs=self.num_envs, device=self.device, horizon=self.horizon)
+        ckpt = resolve_checkpoint(self.ckpt, None)  # any env: the game comes from the checkpoint
+        env = make_dream_vector_env(ckpt, num_envs=self.num_envs, device=self.device, horizon=self.horizon,
+                                    env_id=None)
         obs, _ = env.reset(seed=self.seed)
         rng = np.random.default_rng(self.seed)
         policy = None

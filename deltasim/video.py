@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from einops import rearrange
 
-from deltasim.dream.registration import make_dream_vector_env
+from deltasim.dream.registration import make_dream_vector_env, resolve_checkpoint
 from deltasim.dream.starts import StartContexts
 from deltasim.envs import make_real_env
 
@@ -39,9 +39,10 @@ def write_video(frames: np.ndarray, path: str | Path, fps: int = 15, scale: int 
     return path
 
 
-def real_rollout(steps: int, seed: int, length: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Random actions in real Crafter: frames (T+1, 64, 64, 3) and actions (T,), T <= steps (stops at the end)."""
-    env = make_real_env("crafter", **({} if length is None else {"length": length}))
+def real_rollout(steps: int, seed: int, length: int | None = None,
+                 env_id: str = "crafter") -> tuple[np.ndarray, np.ndarray]:
+    """Random actions in a real env: frames (T+1, 64, 64, 3) and actions (T,), T <= steps (stops at the end)."""
+    env = make_real_env(env_id, **({} if length is None else {"length": length}))
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
     frames, actions = [obs], []
@@ -65,7 +66,8 @@ def _context(frames: np.ndarray, actions: np.ndarray, burn_in: int, copies: int)
 def dream_from_real(ckpt, frames: np.ndarray, actions: np.ndarray, burn_in: int, copies: int = 1,
                     seed: int = 0, device: str = "cpu", random_tokens: bool = False) -> np.ndarray:
     """Dream `copies` continuations of a real rollout's start with its later actions: (copies, T', 64, 64, 3)."""
-    env = make_dream_vector_env(ckpt, num_envs=copies, device=device, horizon=10**9, random_tokens=random_tokens)
+    env = make_dream_vector_env(ckpt, num_envs=copies, device=device, horizon=10**9, random_tokens=random_tokens,
+                                env_id=None)
     obs, _ = env.reset(seed=seed, options={"starts": _context(frames, actions, burn_in, copies)})
     dreamed = [obs]
     for action in actions[burn_in:]:
@@ -82,8 +84,9 @@ def _separator(frames: np.ndarray, axis: int) -> np.ndarray:
 
 def make_video(ckpt, out: str | Path, kind: VideoKind = "compare", steps: int = 60, burn_in: int = 5,
                n: int = 4, seed: int = 0, fps: int = 15, scale: int = 4, device: str = "cpu") -> tuple[Path, int]:
-    """Render one video; returns (path, number of frames)."""
-    frames, actions = real_rollout(burn_in + steps, seed)
+    """Render one video of the checkpoint's env (Crafter or an Atari game); returns (path, frames)."""
+    ckpt = resolve_checkpoint(ckpt, None)
+    frames, actions = real_rollout(burn_in + steps, seed, env_id=ckpt.env_id)
     if len(actions) <= burn_in:
         raise RuntimeError(f"the real episode ended after {len(actions)} steps, before the {burn_in} burn-in steps")
     real = frames[burn_in:]  # (T', 64, 64, 3): the real continuation, aligned with the dream

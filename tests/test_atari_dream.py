@@ -40,3 +40,13 @@ def test_ids_refuse_each_others_checkpoints(breakout_ckpt, tiny_ckpt):
         gym.make("DeltaIris-Atari-v0", ckpt=tiny_ckpt)
     with pytest.raises(CheckpointError, match="trained for env 'atari:Breakout', not 'crafter'"):
         gym.make("DeltaIris-Crafter-v0", ckpt=breakout_ckpt)
+
+
+def test_look_commands_take_the_env_from_the_checkpoint(breakout_ckpt, tmp_path, capsys):
+    from deltasim.cli import main
+
+    assert main(["dream", "--ckpt", str(breakout_ckpt), "--num-envs", "2", "--steps", "3", "--no-progress"]) == 0
+    assert "dreamed 2 x 3 steps" in capsys.readouterr().out
+    out = tmp_path / "breakout.gif"
+    assert main(["video", "--ckpt", str(breakout_ckpt), "--out", str(out), "--steps", "3", "--burn-in", "2"]) == 0
+    assert out.stat().st_size > 0

@@ -43,10 +43,11 @@ def load_components(ckpt: Checkpoint, device: torch.device | str) -> WorldModelC
     return components.to(device)
 
 
-def resolve_checkpoint(ckpt: str | Path | Checkpoint | None, env_id: str) -> Checkpoint:
-    """Load `ckpt` (or the default for `env_id`) and check it was trained on `env_id`."""
+def resolve_checkpoint(ckpt: str | Path | Checkpoint | None, env_id: str | None) -> Checkpoint:
+    """Load `ckpt` (or the default for `env_id`) and check it was trained on `env_id`; `env_id=None` accepts
+    a checkpoint of any env (the look commands take the env from the checkpoint; the default is Crafter's)."""
     if ckpt is None:
-        default = DEFAULT_CHECKPOINTS.get(env_id)
+        default = DEFAULT_CHECKPOINTS.get(env_id or "crafter")
         if default is None or not default.exists():
             raise CheckpointError(
                 f"no ckpt given and no default checkpoint for {env_id!r} at {default}; pass ckpt=PATH "
@@ -57,7 +58,7 @@ def resolve_checkpoint(ckpt: str | Path | Checkpoint | None, env_id: str) -> Che
         if not isinstance(ckpt, str | Path):
             raise TypeError(f"ckpt must be a path to a .safetensors checkpoint, got {type(ckpt).__name__}")
         ckpt = load_checkpoint(ckpt)
-    if not env_matches(ckpt.env_id, env_id):
+    if env_id is not None and not env_matches(ckpt.env_id, env_id):
         raise CheckpointError(f"{ckpt.path}: trained for env {ckpt.env_id!r}, not {env_id!r}")
     return ckpt
 
@@ -75,10 +76,11 @@ def make_dream_vector_env(
     device: str | torch.device = "cpu",
     store: str | Path | EpisodeStore | None = None,
     burn_in: int = 5,
-    env_id: str = "crafter",
+    env_id: str | None = "crafter",
     **kwargs: Any,
 ) -> DreamVectorEnv:
     """A `DreamVectorEnv` from a checkpoint. Starts: the checkpoint's bank, or segments of `store`.
+    `env_id` is the real env the checkpoint must be trained on (`atari:*`: any game; None: any env).
 
     Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode,
     cnn_chunk, channels_last, fused_norm) go to `DreamVectorEnv`.
