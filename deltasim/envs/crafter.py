@@ -7,8 +7,12 @@ covers both death and the length limit). This wrapper splits `done` into `termin
 otherwise all generate the same worlds. Each `reset()` draws a fresh world seed from the env's
 `np_random`, so `reset(seed=s)` reproduces the same sequence of worlds and unseeded envs differ.
 
-Crafter is not bit-reproducible beyond ~150 steps for a fixed seed (objects live in `set`s ordered by
-`id()`): the first frames of a seeded episode are reproducible, long trajectories are not.
+Crafter is not bit-reproducible for a fixed seed and fixed actions (its objects live in `set`s ordered by
+memory address, so creatures move in an order the seed does not fix): two envs seeded alike in one process
+and given the same random actions diverged in 20 of 32 seeds, after 11 to 181 steps (median 64); the other 12
+stayed identical until the episode ended or for 400 steps (`benchmarks/crafter_reproducibility.py`). The
+first frames of a seeded episode are reproducible, long trajectories are not. The dream is: same seed,
+actions and thread count give bit-identical dreams (tested).
 """
 
 from __future__ import annotations
