@@ -4,7 +4,8 @@ In a `cpu`-preset imagined step, GroupNorm + SiLU take ~25% of the time (PyTorch
 intermediate tensor, SiLU with an accurate exp). `csrc/group_norm_silu.cpp` reads the activations twice for
 exact centred statistics and writes the result once, with ATen's faster vectorised exp (exp_u20, ~20 ulp);
 it is compiled on first use with `torch.utils.cpp_extension` (a C++ compiler and `ninja` are needed; ~30 s
-once, then cached by torch under `TORCH_EXTENSIONS_DIR`). It is closer to float64 than PyTorch's fp32
+once, then cached by torch under `TORCH_EXTENSIONS_DIR`, in a folder named by a hash of the source, flags,
+torch version and interpreter; a build killed half-way never blocks later ones, see `load_kernel`). It is closer to float64 than PyTorch's fp32
 GroupNorm, which loses ~1e-3 on flat image regions (channels whose mean is far above their spread).
 
 The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
@@ -15,10 +16,12 @@ never sees it.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import sys
 import threading
+import time
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -51,44 +54,92 @@ def _compile_flags() -> list[str]:
     return flags + ["-fopenmp"]
 
 
+def build_name() -> str:
+    """The extension's name in torch's cache: keyed by the source, flags, torch version and interpreter, so
+    two checkouts or venvs on one machine never rebuild over (or wait on) each other's build."""
+    key = hashlib.sha256()
+    for part in (_SOURCE.read_bytes(), " ".join(_compile_flags()).encode(), torch.__version__.encode(),
+                 sys.executable.encode(), str(_SOURCE).encode()):
+        key.update(part)
+    return f"deltasim_group_norm_silu_{key.hexdigest()[:12]}"
+
+
+def _wait_seconds() -> float:
+    return float(os.environ.get("DELTASIM_KERNEL_WAIT_S", "180"))
+
+
 def load_kernel():
-    """The compiled extension (built on first call), or None when it cannot be built here (warned once)."""
+    """The compiled extension (built on first call), or None when it cannot be built here (warned once).
+
+    torch guards a build with a `lock` file that a killed builder leaves behind, and then waits on it forever.
+    So every deltasim build or load holds an OS file lock (`flock`, released by the kernel when its holder
+    dies) beside it: holding it, a leftover `lock` file can only be stale and is removed; when another live
+    process holds it for longer than `DELTASIM_KERNEL_WAIT_S` (180 s), this one uses PyTorch's ops instead."""
     if _kernel["module"] is not None or _kernel["failed"]:
         return _kernel["module"]
     with _build_lock:
         if _kernel["module"] is None and not _kernel["failed"]:
             try:
-                from torch.utils.cpp_extension import load
+                from torch.utils.cpp_extension import _get_build_directory, load
 
-                _announce_first_build()
-                _kernel["module"] = load(
-                    name="deltasim_group_norm_silu",
-                    sources=[str(_SOURCE)],
-                    extra_cflags=_compile_flags(),
-                    extra_ldflags=["-fopenmp"],
-                    verbose=bool(os.environ.get("DELTASIM_VERBOSE_BUILD")),
-                )
-            except Exception as error:  # no compiler, no ninja, no headers: the eager ops still work
+                name = build_name()
+                build_dir = Path(_get_build_directory(name, False))
+                with _exclusive(build_dir) as acquired:
+                    if not acquired:
+                        raise TimeoutError(f"another process held the build lock in {build_dir} for "
+                                           f"{_wait_seconds():.0f} s")
+                    (build_dir / "lock").unlink(missing_ok=True)  # a killed builder's: nobody else builds now
+                    _announce_build(build_dir)
+                    _kernel["module"] = load(
+                        name=name,
+                        sources=[str(_SOURCE)],
+                        extra_cflags=_compile_flags(),
+                        extra_ldflags=["-fopenmp"],
+                        build_directory=str(build_dir),
+                        verbose=bool(os.environ.get("DELTASIM_VERBOSE_BUILD")),
+                    )
+            except Exception as error:  # no compiler, no ninja, no headers, a stuck builder: eager ops work
                 _kernel["failed"] = True
-                warnings.warn(
-                    f"deltasim: the fused GroupNorm+SiLU kernel could not be built ({type(error).__name__}: "
-                    f"{str(error).splitlines()[0] if str(error) else ''}); using PyTorch's ops instead",
-                    stacklevel=3,
-                )
+                message = (f"deltasim: the fused GroupNorm+SiLU kernel is not available ({type(error).__name__}: "
+                           f"{str(error).splitlines()[0] if str(error) else ''}); using PyTorch's ops instead")
+                print(message, file=sys.stderr, flush=True)
+                warnings.warn(message, stacklevel=3)
     return _kernel["module"]
 
 
-def _announce_first_build() -> None:
-    """Say so on stderr when the kernel is not in torch's extension cache yet (the build takes ~30 s)."""
+@contextmanager
+def _exclusive(build_dir: Path) -> Iterator[bool]:
+    """Hold an exclusive `flock` on `build_dir/deltasim.flock`, waiting up to `_wait_seconds()`; yields whether
+    it was acquired (always True where `fcntl` does not exist)."""
     try:
-        from torch.utils.cpp_extension import _get_build_directory
+        import fcntl
+    except ImportError:  # Windows: no flock; torch's own lock file only
+        yield True
+        return
+    build_dir.mkdir(parents=True, exist_ok=True)
+    with open(build_dir / "deltasim.flock", "a") as handle:
+        deadline = time.monotonic() + _wait_seconds()
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    yield False
+                    return
+                time.sleep(0.2)
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
-        cached = Path(_get_build_directory("deltasim_group_norm_silu", False)).glob("*.so")
-        if not any(cached):
-            print("deltasim: building the fused GroupNorm+SiLU CPU kernel (once, ~30 s; cached by torch)",
-                  file=sys.stderr, flush=True)
-    except Exception:  # a private torch helper: saying nothing is fine
-        pass
+
+def _announce_build(build_dir: Path) -> None:
+    """Say so on stderr when the kernel has to be (re)built: no up-to-date library in torch's cache."""
+    libraries = list(build_dir.glob("*.so"))
+    if not libraries or min(p.stat().st_mtime for p in libraries) < _SOURCE.stat().st_mtime:
+        print("deltasim: building the fused GroupNorm+SiLU CPU kernel (once per source and torch version, ~30 s)",
+              file=sys.stderr, flush=True)
 
 
 def fused_applies(norm: nn.GroupNorm, x: torch.Tensor) -> bool:
