@@ -52,3 +52,55 @@ def test_train_agent_refuses_zero_epochs_and_continuous_only_sb3(tmp_path) -> No
     sac = _script("train_agent.py", "--preset", "tiny", "--agent", "sb3:SAC", "--run-dir", str(tmp_path / "b"))
     assert sac.returncode != 0 and "Discrete(17)" in sac.stderr and "Traceback" not in sac.stderr
     assert not (tmp_path / "b").exists()  # refused before anything ran
+
+
+def test_collect_refuses_bad_out_paths_in_one_line(tmp_path, capsys) -> None:
+    regular = tmp_path / "file.txt"
+    regular.write_text("not a store")
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("x")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "deltasim-store.json").write_text("{not json")
+    for out, needle in ((regular, "not an empty folder"), (folder, "not an empty folder"),
+                        (broken, "unreadable or not JSON")):
+        assert main(["collect", "--out", str(out), "--steps", "4", "--num-envs", "1", "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and str(out) in err and "Traceback" not in err
+
+
+def test_collect_refuses_a_store_of_another_env(crafter_store, tmp_path, capsys) -> None:
+    import shutil
+
+    copy = tmp_path / "store"
+    shutil.copytree(crafter_store, copy)
+    argv = ["collect", "--out", str(copy), "--env", "atari:Pong", "--steps", "4", "--num-envs", "1", "--no-progress"]
+    assert main(argv) == 2
+    assert "store for env 'crafter', not 'atari:Pong'" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
+def test_cuda_device_without_cuda_is_a_clear_error(tmp_path) -> None:
+    out = _script("train_world_model.py", "--data", str(tmp_path), "--device", "cuda")
+    assert out.returncode != 0 and "no CUDA GPU" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_resume_with_a_malformed_config_or_truncated_state(tmp_path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text('{"run": {"agent": "nat')
+    out = _script("train_agent.py", "--resume", str(run))
+    assert out.returncode != 0 and str(run / "config.json") in out.stderr and "malformed" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_truncated_training_state_names_the_file(tiny_ckpt, tmp_path) -> None:
+    from deltasim.checkpoint import CheckpointError
+    from deltasim.training.state import load_training_state
+
+    state = Path(str(tiny_ckpt) + ".run") / "train_state.safetensors"
+    cut = tmp_path / "train_state.safetensors"
+    cut.write_bytes(state.read_bytes()[: state.stat().st_size // 2])
+    with pytest.raises(CheckpointError, match=f"{cut}: training state is truncated or corrupt"):
+        load_training_state(cut, {})

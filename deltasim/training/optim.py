@@ -75,7 +75,19 @@ def optimizer_step(
 
 
 def resolve_device(device: str) -> torch.device:
-    """'auto' -> CUDA when available, else CPU; anything else is passed to torch.device."""
+    """'auto' -> CUDA when available, else CPU; anything else is passed to torch.device, and ValueError
+    (naming what is there) for a CUDA device this machine does not have."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
+    try:
+        resolved = torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"--device {device!r} is not a torch device ({err})") from None
+    if resolved.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0:
+            raise ValueError(f"--device {device}: this machine has no CUDA GPU (torch {torch.__version__}); "
+                             "use --device cpu or auto")
+        if resolved.index is not None and resolved.index >= count:
+            raise ValueError(f"--device {device}: only {count} CUDA device(s) here")
+    return resolved

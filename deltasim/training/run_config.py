@@ -76,12 +76,15 @@ def resolve_run(
             raise ValueError(
                 f"--resume {options.resume}: no config.json there, so it is not a train_agent.py run"
             )
-        saved = json.loads(path.read_text())
-        run = dict(saved["run"])
+        try:
+            saved = json.loads(path.read_text())
+            run = dict(saved["run"])
+            config = DeltaIrisConfig.from_json(json.dumps(saved["model"]))
+        except (ValueError, KeyError, TypeError) as err:
+            raise ValueError(f"--resume {options.resume}: {path} is malformed ({type(err).__name__}: {err})") from None
         for key in ("device", "threads", "progress"):
             run[key] = getattr(options, key)
         run.update(resume=str(options.resume), run_dir=str(options.resume))
-        config = DeltaIrisConfig.from_json(json.dumps(saved["model"]))
         if options.epochs is not None:
             config.dyna.epochs = options.epochs
         run = TrainAgentConfig(

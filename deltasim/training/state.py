@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from deltasim.checkpoint import CheckpointError, load_state_strict, read_json_header
@@ -102,8 +103,12 @@ def load_training_state(
     metadata = header.get("__metadata__") or {}
     if metadata.get("format") != "deltasim-train-state":
         raise CheckpointError(f"{path}: not a deltasim training-state file")
-    meta = json.loads(metadata["state"])
-    tensors = load_file(str(path))
+    try:
+        meta = json.loads(metadata["state"])
+        tensors = load_file(str(path))
+    except (KeyError, ValueError, OSError, SafetensorError) as err:
+        raise CheckpointError(f"{path}: training state is truncated or corrupt ({err}); delete it to restart "
+                              "from the last checkpoint") from None
     for component, module in (modules or {}).items():
         prefix = f"module.{component}."
         state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
