@@ -1,6 +1,6 @@
 """Train Stable-Baselines3 PPO inside a Δ-IRIS dream, then evaluate the policy in the real Crafter env.
 
-    python examples/sb3_ppo_in_dream.py --ckpt checkpoints/crafter-cpu.safetensors --steps 200000 \\
+    python examples/sb3_ppo_in_dream.py [--ckpt checkpoints/crafter-cpu.safetensors] --steps 200000 \\
         --num-envs 16 --eval-episodes 16
 
 The dream is one batched world model behind the Gymnasium vector API:
@@ -38,7 +38,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
-        "--ckpt", required=True, help="world-model checkpoint (.safetensors with a start bank)"
+        "--ckpt", default=None, help="world-model checkpoint (.safetensors with a start bank; default: the shipped one)"
     )
     parser.add_argument("--steps", type=int, default=100_000, help="PPO timesteps in the dream (all envs)")
     parser.add_argument("--num-envs", type=int, default=16, help="dream envs stepped together")

@@ -8,6 +8,8 @@ Registered on `import deltasim`. Without `ckpt`, the shipped default checkpoint 
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +29,16 @@ DREAM_ENV_IDS: dict[str, str] = {"DeltaIris-Crafter-v0": "crafter", "DeltaIris-A
 """Registered dream env id -> the real env its checkpoints must be trained on (`family:*`: any game of the
 family; the game comes from the checkpoint)."""
 
-DEFAULT_CHECKPOINTS: dict[str, Path] = {
-    "crafter": Path(__file__).resolve().parents[2] / "checkpoints" / "crafter-cpu.safetensors"
-}
+def shipped_checkpoint(name: str) -> Path:
+    """Where a shipped checkpoint lies: `$DELTASIM_CHECKPOINTS/<name>` if set, else the clone's `checkpoints/`,
+    else an installed wheel's `<prefix>/share/deltasim/checkpoints/` (the first that exists; else the clone's)."""
+    candidates = [Path(os.environ["DELTASIM_CHECKPOINTS"]) / name] if os.environ.get("DELTASIM_CHECKPOINTS") else []
+    candidates += [Path(__file__).resolve().parents[2] / "checkpoints" / name,
+                   Path(sys.prefix) / "share" / "deltasim" / "checkpoints" / name]
+    return next((path for path in candidates if path.is_file()), candidates[-2])
+
+
+DEFAULT_CHECKPOINTS: dict[str, Path] = {"crafter": shipped_checkpoint("crafter-cpu.safetensors")}
 """Real env id -> the shipped default checkpoint used when `ckpt` is not given."""
 
 

@@ -1,0 +1,57 @@
+"""Console entry points: `deltasim` (the look/collect CLI), `deltasim-train-world-model`, `deltasim-train-agent`.
+
+The repository's `train_world_model.py` and `train_agent.py` call the same functions, so a clone and an
+installed wheel behave alike. Errors a user can fix are one line on stderr and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import deltasim  # noqa: F401  (first: sets the OpenMP wait policy before torch loads)
+
+
+def train_world_model_main(argv: list[str] | None = None) -> int:
+    """`train_world_model.py` / `deltasim-train-world-model`: parse the stage options and run it."""
+    import tyro
+
+    from deltasim.checkpoint import CheckpointError
+    from deltasim.data.store import StoreError
+    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
+
+    try:
+        stage = tyro.cli(WorldModelStageConfig, args=argv)
+        path = train_world_model(stage)
+    except (StoreError, CheckpointError, ValueError, OSError) as err:
+        print(f"train_world_model: {err}", file=sys.stderr)
+        return 1
+    run_dir = stage.resolved_run_dir()
+    print(f"wrote {path}")
+    print(f"run dir {run_dir}: eval.json (held-out metrics per evaluation), reconstructions.png, "
+          f"tensorboard/ (tensorboard --logdir {run_dir / 'tensorboard'}), train_state.safetensors (--resume)")
+    return 0
+
+
+def train_agent_main(argv: list[str] | None = None) -> int:
+    """`train_agent.py` / `deltasim-train-agent`: parse the run options and run the Dyna loop."""
+    import tyro
+
+    from deltasim.checkpoint import CheckpointError
+    from deltasim.data.store import StoreError
+    from deltasim.training.dyna import TrainAgentConfig, train_agent
+
+    try:
+        options = tyro.cli(TrainAgentConfig, args=argv)
+        run_dir = train_agent(options)
+    except (StoreError, CheckpointError, ValueError, OSError) as err:
+        print(f"train_agent: {err}", file=sys.stderr)
+        return 1
+    print(f"run finished: {run_dir} (summary in {run_dir / 'summary.md'})")
+    return 0
+
+
+def cli_main() -> int:
+    """`deltasim` console script: the same as `python -m deltasim`."""
+    from deltasim.cli import main
+
+    return main()
