@@ -126,7 +126,9 @@ class Play:
     record_dir: Path = Path("recordings")
     """Where `,` recordings go."""
     max_frames: int | None = None
-    """Stop after this many frames (default: until Esc or the window closes)."""
+    """Stop after this many frames (default: until Esc or the window closes; required without a display)."""
+    record: bool = False
+    """Record from the first frame (as pressing `,`); the MP4 is written when the session ends."""
 
     def run(self) -> int:
         """Open the window and play."""
@@ -147,7 +149,22 @@ class Play:
             from deltasim.training.agents import native_agent_from_checkpoint
 
             agent = native_agent_from_checkpoint(resolve_checkpoint(self.ckpt, "crafter"), self.device)
+        if self.max_frames is not None and self.max_frames < 1:
+            raise ValueError(f"--max-frames must be >= 1, got {self.max_frames}")
         session = PlaySession(env, agent=agent, scale=self.scale, record_dir=self.record_dir, seed=self.seed)
+        if session.headless:
+            driver = session.video_driver
+            if self.max_frames is None:
+                session.close()
+                raise ValueError(
+                    f"no display (SDL video driver {driver!r}): nothing would be seen and the session "
+                    "would never end; run it where a display is, or pass --max-frames N (with --agent --record to "
+                    "write an MP4 headless)"
+                )
+            print(f"no display (SDL video driver {driver!r}): running {self.max_frames} frames "
+                  "headless", file=sys.stderr)
+        if self.record:
+            session.toggle_recording()
         session.run(fps=self.fps, max_frames=self.max_frames)
         for path in session.saved:
             print(f"saved {path}")

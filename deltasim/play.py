@@ -121,6 +121,20 @@ class PlaySession:
         self.screen.blit(pygame.transform.scale(frame, (side, side)), (0, HEADER))
         pygame.display.flip()
 
+    @property
+    def video_driver(self) -> str:
+        """SDL's video driver (`x11`, `wayland`, `cocoa`, `windows`, ...; `offscreen` / `dummy` without a display)."""
+        return pygame.display.get_driver()
+
+    @property
+    def headless(self) -> bool:
+        """True when SDL runs without a display, so nobody can see the window or press a key."""
+        return self.video_driver in ("offscreen", "dummy")
+
+    def close(self) -> None:
+        """Close the window without running."""
+        pygame.quit()
+
     def run(self, fps: float = 5.0, max_frames: int | None = None, keys: Iterable[int] | None = None) -> int:
         """The loop: events, tick, draw at `fps`. `keys` scripts one key press per frame (None = no key).
 

@@ -78,3 +78,15 @@ def test_dream_command(tiny_ckpt, capsys):
     assert "actor_critic" in capsys.readouterr().err
     with pytest.raises(CheckpointError, match="actor_critic"):  # the library itself raises
         Dream(ckpt=tiny_ckpt, steps=1, agent=True).run()
+
+
+def test_play_cli_without_a_display(tmp_path, capsys):
+    from deltasim.cli import main
+
+    assert main(["play", "--real", "--record-dir", str(tmp_path)]) == 2  # would loop forever unseen
+    assert "no display" in capsys.readouterr().err
+    assert main(["play", "--real", "--max-frames", "4", "--fps", "0", "--record", "--record-dir", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    assert "running 4 frames headless" in captured.err and "saved" in captured.out
+    recorded = iio.imread(next(tmp_path.glob("recording_*.mp4")))
+    assert recorded.shape[0] == 5  # the first frame and the 4 steps
