@@ -18,8 +18,9 @@ import tyro
 
 @dataclass
 class Collect:
-    """Collect random-policy experience from a real env into an episode store and print its score (Crafter
-    score for crafter; mean return and human-normalised score for atari:<Game>)."""
+    """Collect experience from a real env into an episode store (uniform random actions, or an agent's with
+    `--epsilon` < 1 and `--agent-ckpt`) and print its score (Crafter score for crafter; mean return and
+    human-normalised score for atari:<Game>)."""
 
     out: Path
     """Episode store folder (created if absent; an existing store is appended to)."""
@@ -36,7 +37,10 @@ class Collect:
     vectorization: Literal["sync", "async"] = "sync"
     """`sync`: envs in this process; `async`: one worker process per env."""
     epsilon: float = 1.0
-    """Probability of a uniform random action; below 1 needs an agent, which this command has not yet."""
+    """Probability of a uniform random action per env and step; below 1 the other actions come from the native
+    actor-critic of `--agent-ckpt` (sampled at temperature 1)."""
+    agent_ckpt: Path | None = None
+    """Checkpoint whose actor-critic acts when `--epsilon` < 1 (e.g. the shipped one)."""
     length: int | None = None
     """Episode time limit (env default if unset). crafter: env steps (default 10000); atari:<Game>: raw
     frames since the game reset, 4 per agent step, no-ops included (the env's `max_raw_frames`; default
@@ -64,11 +68,8 @@ class Collect:
             raise SystemExit(f"--steps and --num-envs must be positive, got {self.steps} and {self.num_envs}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise SystemExit(f"--epsilon must be in [0, 1], got {self.epsilon}")
-        if self.epsilon < 1.0:
-            raise SystemExit(
-                f"--epsilon {self.epsilon} < 1 needs an agent to follow; collect supports only random "
-                "actions (epsilon 1.0) for now"
-            )
+        if self.epsilon < 1.0 and self.agent_ckpt is None:
+            raise SystemExit(f"--epsilon {self.epsilon} < 1 needs an agent to follow: pass --agent-ckpt PATH")
         if self.length is not None and self.length <= 0:
             raise SystemExit(f"--length must be positive, got {self.length}")
         # the store split is only where episodes go: every env follows its train protocol
@@ -85,7 +86,14 @@ class Collect:
             store = EpisodeStore.create(
                 self.out, env_id=self.env, exist_ok=True, frame_shape=frame_shape, num_actions=num_actions
             )
-            policy = RandomPolicy(int(envs.single_action_space.n), seed=self.seed)
+            policy = RandomPolicy(num_actions, seed=self.seed)
+            if self.epsilon < 1.0:
+                from deltasim.data.policies import EpsilonGreedy
+                from deltasim.dream.registration import resolve_checkpoint
+                from deltasim.training.agents import native_agent_from_checkpoint
+
+                agent = native_agent_from_checkpoint(resolve_checkpoint(self.agent_ckpt, self.env), seed=self.seed)
+                policy = EpsilonGreedy(agent.policy, self.epsilon, num_actions, seed=self.seed)
             flush = self.flush_every if self.flush_every > 0 else None
             report = Collector(envs, store, split=self.split, flush_every=flush).collect(
                 policy, num_steps=self.steps, progress=self.progress

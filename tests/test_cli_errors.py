@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from deltasim.cli import main
@@ -104,3 +105,19 @@ def test_truncated_training_state_names_the_file(tiny_ckpt, tmp_path) -> None:
     cut.write_bytes(state.read_bytes()[: state.stat().st_size // 2])
     with pytest.raises(CheckpointError, match=f"{cut}: training state is truncated or corrupt"):
         load_training_state(cut, {})
+
+
+def test_collect_with_an_agent_and_epsilon(tmp_path, tiny_ckpt, capsys) -> None:
+    from deltasim.data.store import EpisodeStore
+
+    base = ["collect", "--steps", "16", "--num-envs", "2", "--seed", "3", "--no-progress"]
+    assert main([*base, "--out", str(tmp_path / "random")]) == 0
+    assert main([*base, "--out", str(tmp_path / "agent"), "--epsilon", "0",
+                 "--agent-ckpt", str(ROOT / "checkpoints" / "crafter-cpu.safetensors")]) == 0
+    actions = [np.concatenate([store.load(i).actions for i in store.ids("train")])
+               for store in (EpisodeStore.open(tmp_path / "random"), EpisodeStore.open(tmp_path / "agent"))]
+    assert len(actions[0]) == len(actions[1]) == 16 and not np.array_equal(actions[0], actions[1])
+    with pytest.raises(SystemExit, match="--agent-ckpt"):
+        main([*base, "--out", str(tmp_path / "x"), "--epsilon", "0.5"])
+    assert main([*base, "--out", str(tmp_path / "y"), "--epsilon", "0.5", "--agent-ckpt", str(tiny_ckpt)]) == 2
+    assert "actor_critic" in capsys.readouterr().err  # the tiny checkpoint has no agent
