@@ -19,16 +19,22 @@ from einops import rearrange
 from deltasim.dream.registration import make_dream_vector_env, resolve_checkpoint
 from deltasim.dream.starts import StartContexts
 from deltasim.envs import make_real_env
+from deltasim.labels import label_band
 
 VideoKind = Literal["compare", "grid", "disentangle"]
 
 
-def write_video(frames: np.ndarray, path: str | Path, fps: int = 15, scale: int = 4) -> Path:
-    """Write uint8 frames (T, H, W, 3), upscaled `scale`x (nearest), as .mp4 or .gif."""
+def write_video(frames: np.ndarray, path: str | Path, fps: int = 15, scale: int = 4,
+                labels: list[str] | None = None) -> Path:
+    """Write uint8 frames (T, H, W, 3), upscaled `scale`x (nearest), as .mp4 or .gif; `labels` puts a band
+    above with one label per equal-width panel (e.g. ["real", "dream"])."""
     path = Path(path)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
         raise ValueError(f"write_video: expected uint8 (T, H, W, 3) frames, got {frames.dtype} {frames.shape}")
     frames = frames.repeat(scale, axis=1).repeat(scale, axis=2)
+    if labels:
+        band = label_band(frames.shape[2], labels)  # (B, W, 3)
+        frames = np.concatenate([np.broadcast_to(band, (len(frames), *band.shape)), frames], axis=1)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
         imageio.mimsave(path, list(frames), duration=1000 / fps, loop=0)
@@ -93,17 +99,20 @@ def make_video(ckpt, out: str | Path, kind: VideoKind = "compare", steps: int = 
     if kind == "compare":
         dream = dream_from_real(ckpt, frames, actions, burn_in, 1, seed, device)[0]
         video = np.concatenate([real, _separator(real, 2), dream], axis=2)
+        labels = ["real", "dream"]
     elif kind == "grid":
         dreams = dream_from_real(ckpt, frames, actions, burn_in, n, seed, device)  # (n, T', H, W, 3)
         cols = int(np.ceil(np.sqrt(n)))
         rows = int(np.ceil(n / cols))
         pad = np.zeros((rows * cols - n, *dreams.shape[1:]), dtype=np.uint8)
         video = rearrange(np.concatenate([dreams, pad]), "(r c) t h w ch -> t (r h) (c w) ch", r=rows, c=cols)
+        labels = [f"{n} dreams, same start and actions"]
     elif kind == "disentangle":
         model = dream_from_real(ckpt, frames, actions, burn_in, 1, seed, device)[0]
         uniform = dream_from_real(ckpt, frames, actions, burn_in, 1, seed, device, random_tokens=True)[0]
         video = np.concatenate([model, _separator(model, 2), uniform], axis=2)
+        labels = ["model tokens", "random tokens"]
     else:
         raise ValueError(f"unknown video kind {kind!r}; choose compare, grid or disentangle")
-    path = write_video(np.ascontiguousarray(video), out, fps=fps, scale=scale)
+    path = write_video(np.ascontiguousarray(video), out, fps=fps, scale=scale, labels=labels)
     return path, len(video)

@@ -128,3 +128,12 @@ def test_bad_tables_are_rejected():
         aggregate_hns({**IRIS_SCORES, "Pong": [1.0, 2.0]})
     with pytest.raises(ValueError, match="no scores"):
         aggregate_hns({})
+
+
+def test_atari_report_explains_lives_without_an_ended_game():
+    from deltasim.eval.atari_score import summarize_atari
+
+    text = summarize_atari("Breakout", [1.0, 0.0], [50, 40], []).format()
+    assert "one per life" in text and "lives of games still running" in text
+    ended = summarize_atari("Breakout", [1.0, 0.0], [50, 40], [3.0]).format()
+    assert "1 games ended" in ended and "human-normalised score" in ended

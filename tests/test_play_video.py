@@ -12,6 +12,7 @@ import pytest  # noqa: E402
 
 import deltasim  # noqa: E402,F401
 from deltasim.envs import make_real_env  # noqa: E402
+from deltasim.labels import BAND  # noqa: E402
 from deltasim.play import PlaySession  # noqa: E402
 from deltasim.video import make_video, write_video  # noqa: E402
 
@@ -25,7 +26,9 @@ def test_videos_decode_with_expected_frames(tiny_ckpt, tmp_path, kind, suffix, w
     assert frames == 7  # the first dreamed frame (the real context's last) + 6 dreamed steps
     video = iio.imread(path)
     assert video.shape[0] == frames
-    assert video.shape[1:3] == (2 * height, 2 * width)
+    assert video.shape[1:3] == (2 * height + BAND, 2 * width)  # a label band above the panels
+    band = video[0, :BAND].astype(int)
+    assert band.max() > 200 and (band < 30).mean() > 0.5  # white text on black
 
 
 def test_write_video_rejects_bad_input(tmp_path):

@@ -68,7 +68,10 @@ def test_stage_writes_loadable_checkpoint_and_metrics(store_dir, tmp_path):
     assert last["rollout/mse_h1/copy_last_frame"] < last["rollout/mse_h15/copy_last_frame"]
     assert "rollout/mse_h1/dream" not in history[0]  # the dream is measured once the world model trains
     assert any(k.startswith("world_model/") for k in last)
-    assert (run_dir / "reconstructions.png").stat().st_size > 0
+    from PIL import Image
+
+    grid = Image.open(run_dir / "reconstructions.png")
+    assert grid.height == 3 * 2 * 64 and (grid.width - 44) % (2 * 64) == 0  # labelled rows real / recon / error
     assert list((run_dir / "tensorboard").iterdir())
 
 

@@ -169,12 +169,15 @@ class AtariSummary:
     def format(self) -> str:
         """A human-readable multi-line report."""
         lines = [
-            f"episodes: {self.n_episodes}",
+            f"episodes: {self.n_episodes} (in train mode one per life: losing a life ends an episode)",
             f"return:   {self.mean_return:.3f} (mean per episode)",
             f"length:   {self.mean_length:.1f}",
         ]
         if self.mean_game_score is None:
-            lines.append(f"{self.game}: no game ended yet (no human-normalised score)")
+            lines.append(
+                f"{self.game}: no whole game ended in this call (its {self.n_episodes} episodes are lives of games "
+                "still running; a game ends at game over or the time limit): no human-normalised score yet"
+            )
         else:
             lines.append(
                 f"{self.game}: {self.n_games} games ended, mean score {self.mean_game_score:.2f}, "

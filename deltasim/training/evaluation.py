@@ -17,6 +17,7 @@ from einops import rearrange
 from PIL import Image
 
 from deltasim.data.sampler import Batch, SegmentSampler
+from deltasim.labels import label_column
 from deltasim.training.component_trainer import WorldModelTrainer
 
 
@@ -96,7 +97,8 @@ def heldout_batches(
 
 @torch.no_grad()
 def save_reconstruction_grid(tokenizer, batch: Batch, path: str | Path, max_columns: int = 8) -> Path:
-    """PNG with rows original / reconstruction / error (255 - |diff|) for up to `max_columns` transitions."""
+    """PNG with labelled rows real next frame / reconstruction / error (255 - |diff|) for up to `max_columns`
+    held-out transitions, 2x upscaled."""
     tokenizer.eval()
     prev, action, nxt = real_transitions(batch)
     prev, action, nxt = prev[:max_columns], action[:max_columns], nxt[:max_columns]
@@ -106,9 +108,9 @@ def save_reconstruction_grid(tokenizer, batch: Batch, path: str | Path, max_colu
     error = 255 - (original.int() - rebuilt.int()).abs().to(torch.uint8)
     grid = torch.stack([original, rebuilt, error])  # (3 rows, N, 3, 64, 64)
     image = rearrange(grid, "r n c h w -> (r h) (n w) c").cpu().numpy()
+    image = image.repeat(2, axis=0).repeat(2, axis=1)
+    image = np.concatenate([label_column(image.shape[0], ["real", "recon", "error"]), image], axis=1)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.ascontiguousarray(image)).resize(
-        (image.shape[1] * 2, image.shape[0] * 2), Image.NEAREST
-    ).save(path)
+    Image.fromarray(np.ascontiguousarray(image)).save(path)
     return path
