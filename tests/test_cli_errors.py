@@ -121,3 +121,18 @@ def test_collect_with_an_agent_and_epsilon(tmp_path, tiny_ckpt, capsys) -> None:
         main([*base, "--out", str(tmp_path / "x"), "--epsilon", "0.5"])
     assert main([*base, "--out", str(tmp_path / "y"), "--epsilon", "0.5", "--agent-ckpt", str(tiny_ckpt)]) == 2
     assert "actor_critic" in capsys.readouterr().err  # the tiny checkpoint has no agent
+
+
+def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
+    from deltasim.training.run_config import TrainAgentConfig, resolve_run
+
+    options = TrainAgentConfig(preset="tiny", run_dir=tmp_path / "r", collect_steps_first_epoch=64, collect_steps=8,
+                               tokenizer_steps_first_epoch=5, tokenizer_steps=1, world_model_steps_first_epoch=6,
+                               world_model_steps=2, agent_updates=3)
+    _, config, _, _ = resolve_run(options)
+    assert (config.dyna.collect_steps_first_epoch, config.dyna.collect_steps_per_epoch) == (64, 8)
+    assert (config.tokenizer_optim.steps_first_epoch, config.tokenizer_optim.steps_per_epoch) == (5, 1)
+    assert (config.world_model_optim.steps_first_epoch, config.world_model_optim.steps_per_epoch) == (6, 2)
+    assert config.actor_critic.steps_per_epoch == 3
+    with pytest.raises(ValueError, match="--agent-updates must be >= 0"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "s", agent_updates=-1))

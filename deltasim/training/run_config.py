@@ -45,6 +45,43 @@ class TrainAgentConfig:
     """torch intra-op threads (default: torch's choice)."""
     progress: bool = True
     """Show progress bars."""
+    collect_steps_first_epoch: int | None = None
+    """Budget override: real steps collected in epoch 1 (random policy; preset cpu: 5000)."""
+    collect_steps: int | None = None
+    """Budget override: real steps collected in each later epoch (preset cpu: 1000)."""
+    tokenizer_steps_first_epoch: int | None = None
+    """Budget override: tokenizer updates in epoch 1 (preset cpu: 600)."""
+    tokenizer_steps: int | None = None
+    """Budget override: tokenizer updates in each later epoch (preset cpu: 100)."""
+    world_model_steps_first_epoch: int | None = None
+    """Budget override: world-model updates in epoch 1 (preset cpu: 600)."""
+    world_model_steps: int | None = None
+    """Budget override: world-model updates in each later epoch (preset cpu: 100)."""
+    agent_updates: int | None = None
+    """Budget override: actor-critic updates in the dream per epoch (preset cpu: 30)."""
+
+
+BUDGET_FIELDS = {  # option -> (config section, field)
+    "collect_steps_first_epoch": ("dyna", "collect_steps_first_epoch"),
+    "collect_steps": ("dyna", "collect_steps_per_epoch"),
+    "tokenizer_steps_first_epoch": ("tokenizer_optim", "steps_first_epoch"),
+    "tokenizer_steps": ("tokenizer_optim", "steps_per_epoch"),
+    "world_model_steps_first_epoch": ("world_model_optim", "steps_first_epoch"),
+    "world_model_steps": ("world_model_optim", "steps_per_epoch"),
+    "agent_updates": ("actor_critic", "steps_per_epoch"),
+}
+"""The budget options of `TrainAgentConfig` and the config fields they set (fresh runs and resumes alike)."""
+
+
+def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
+    """Write the budget overrides that are set into `config`; ValueError for a negative one."""
+    for name, (section, field_name) in BUDGET_FIELDS.items():
+        value = getattr(options, name)
+        if value is None:
+            continue
+        if value < 0:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+        setattr(getattr(config, section), field_name, value)
 
 
 def check_agent_spec(spec: str) -> None:
@@ -87,6 +124,9 @@ def resolve_run(
         run.update(resume=str(options.resume), run_dir=str(options.resume))
         if options.epochs is not None:
             config.dyna.epochs = options.epochs
+        apply_budget(options, config)
+        for name in BUDGET_FIELDS:  # what the resumed run uses from now on is in its config, not here
+            run[name] = getattr(options, name)
         run = TrainAgentConfig(
             **{k: Path(v) if k in ("run_dir", "resume") and v else v for k, v in run.items()}
         )
@@ -116,4 +156,5 @@ def resolve_run(
         config.dyna.epochs = options.epochs
     if options.env_length is not None:
         config.dyna.env_length = options.env_length
+    apply_budget(options, config)
     return dataclasses.replace(options, run_dir=run_dir), config, run_dir, False
