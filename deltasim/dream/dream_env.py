@@ -144,7 +144,11 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
     def reset(self, *, seed: int | list | None = None, options: dict[str, Any] | None = None):
         """Reset all envs (or only `options["reset_mask"]`'s rows); `options["starts"]` gives the contexts."""
         if isinstance(seed, list | tuple):
-            seed = seed[0]
+            seed = seed[0] if seed else None
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
+            raise TypeError(f"seed must be a non-negative int or None, got {type(seed).__name__} {seed!r}")
+        if seed is not None and seed < 0:
+            raise ValueError(f"seed must be a non-negative int or None, got {seed}")
         if seed is not None:
             self._seed_generators(seed)
         options = options or {}
@@ -165,13 +169,22 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
 
     # ------------------------------------------------------------------ stepping
     def _check_actions(self, actions) -> torch.Tensor:
-        if isinstance(actions, torch.Tensor):
-            tensor = actions
-        else:
-            array = np.asarray(actions)
+        if not isinstance(actions, torch.Tensor):
+            try:
+                array = np.asarray(actions)
+            except (ValueError, OverflowError) as err:  # ragged lists, ints beyond 64 bits
+                raise ValueError(f"actions must be an integer array of shape ({self.num_envs},): {err}") from None
             if array.dtype == object or not np.issubdtype(array.dtype, np.integer):
                 raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {array.dtype}")
-            tensor = torch.as_tensor(array)
+            if array.shape != (self.num_envs,):
+                raise ValueError(f"actions must have shape ({self.num_envs},), got {array.shape}")
+            if array.min() < 0 or array.max() >= self.num_actions:  # numpy compares any integer dtype exactly
+                raise ValueError(f"actions must lie in [0, {self.num_actions}), got values in "
+                                 f"[{array.min()}, {array.max()}]")
+            return torch.from_numpy(array.astype(np.int64)).to(self.device)
+        tensor = actions
+        if tensor.dtype in (torch.uint16, torch.uint32, torch.uint64):  # few torch ops exist for these
+            tensor = tensor.to(torch.int64)  # (a uint64 above 2**63 wraps negative and is refused below)
         if tensor.is_floating_point() or tensor.dtype == torch.bool or tensor.is_complex():
             raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {tensor.dtype}")
         if tuple(tensor.shape) != (self.num_envs,):
