@@ -1,0 +1,108 @@
+"""Two torch threads on a busy 2-core machine: OpenMP's active (spinning) vs passive wait policy.
+
+    python benchmarks/threads_under_load.py [--seconds 20]
+
+For each wait policy (`OMP_WAIT_POLICY` = ACTIVE, PASSIVE) and each load (none; one busy single-threaded
+process at `nice 19`; one at normal priority), a fresh process runs `cpu`-preset tokenizer updates
+(2 torch threads, batch 12 x 5) and then dream steps (16 envs, shipped checkpoint) for `--seconds` each and
+reports their rates. `import deltasim` sets PASSIVE unless the variable is set (see `deltasim/__init__.py`).
+Writes `results/threads_under_load.json` and `.md`. Run it alone: it makes its own load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).parent / "results"
+REPO = Path(__file__).resolve().parents[1]
+
+WORKER = r"""
+import json, sys, time
+import torch
+import deltasim
+from deltasim.config import make_config
+from deltasim.data.sampler import Batch
+from deltasim.models.build import build_components
+from deltasim.training.component_trainer import TokenizerTrainer
+import gymnasium as gym
+seconds = float(sys.argv[1])
+torch.set_num_threads(2)
+torch.manual_seed(0)
+config = make_config("cpu")
+tok = build_components(config).tokenizer
+trainer = TokenizerTrainer(tok, config.tokenizer_optim, torch.device("cpu"), False)
+b, t = config.tokenizer_optim.batch_size, config.tokenizer_optim.seq_len
+batch = Batch(frames=torch.randint(0, 256, (b, t, 3, 64, 64), dtype=torch.uint8),
+              actions=torch.randint(0, 17, (b, t)), rewards=torch.zeros(b, t),
+              terminated=torch.zeros(b, t, dtype=torch.bool), truncated=torch.zeros(b, t, dtype=torch.bool),
+              mask=torch.ones(b, t, dtype=torch.bool), episode_ids=torch.zeros(b, dtype=torch.long),
+              starts=torch.zeros(b, dtype=torch.long))
+trainer.train_step(batch)
+n, start = 0, time.perf_counter()
+while time.perf_counter() - start < seconds:
+    trainer.train_step(batch); n += 1
+tok_rate = n / (time.perf_counter() - start)
+env = gym.make_vec("DeltaIris-Crafter-v0", num_envs=16, device="cpu")
+env.reset(seed=0)
+env.step(env.action_space.sample())
+n, start = 0, time.perf_counter()
+while time.perf_counter() - start < seconds:
+    env.step(env.action_space.sample()); n += 16
+print(json.dumps({"tokenizer_updates_per_s": tok_rate, "dream_frames_per_s": n / (time.perf_counter() - start)}))
+"""
+
+SPIN = "import time\nwhile True:\n    sum(range(10000))\n"
+
+
+def measure(policy: str, load: str, seconds: float) -> dict:
+    """Rates of one worker process under `load` (`none`, `nice19`, `normal`) with OMP_WAIT_POLICY=`policy`."""
+    competitor = None
+    if load != "none":
+        prefix = ["nice", "-n", "19"] if load == "nice19" else []
+        competitor = subprocess.Popen([*prefix, sys.executable, "-c", SPIN])
+    try:
+        env = {**os.environ, "OMP_WAIT_POLICY": policy, "OMP_NUM_THREADS": "2"}
+        out = subprocess.run([sys.executable, "-c", WORKER, str(seconds)], cwd=REPO, env=env, check=True,
+                             capture_output=True, text=True)
+    finally:
+        if competitor is not None:
+            competitor.kill()
+            competitor.wait()
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--out", type=Path, default=RESULTS / "threads_under_load.json")
+    args = parser.parse_args()
+    load_before = os.getloadavg()
+    rows = []
+    for load in ("none", "nice19", "normal"):
+        for policy in ("ACTIVE", "PASSIVE"):
+            start = time.perf_counter()
+            rates = measure(policy, load, args.seconds)
+            rows.append({"wait_policy": policy, "load": load, **rates, "seconds": time.perf_counter() - start})
+            print(json.dumps(rows[-1]), flush=True)
+    result = {"rows": rows, "seconds_each": args.seconds, "load_average_before": load_before, "threads": 2,
+              "cpu_count": os.cpu_count()}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    lines = [f"2 torch threads, {os.cpu_count()} cores, load average before {load_before[0]:.2f}; "
+             f"{args.seconds:.0f} s per measurement.", "",
+             "| competing process | wait policy | tokenizer updates/s | dream frames/s (16 envs) |", "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['load']} | {r['wait_policy']} | {r['tokenizer_updates_per_s']:.2f} | "
+                     f"{r['dream_frames_per_s']:.1f} |")
+    args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
