@@ -8,7 +8,9 @@ real episodes, burn-in as configured), the actor-critic takes `--updates` `Actor
 and is then scored on 96 real episodes (temperature 1, eval seed 1234; `agent_eval.score`). Its API is the same since session 1,
 so running it with `PYTHONPATH` on a worktree of an older commit compares dream code versions on equal terms
 (session 3: `benchmarks/results/agent_frozen_dream.json`). `--save CKPT` writes the checkpoint with this
-actor-critic beside the frozen tokenizer, world model and start bank (how session 4 shipped its agent).
+actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
+`--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
+`--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 
 import torch
 from agent_eval import score
+from line_plot import line_plot
 from tqdm import tqdm
 
 import deltasim
@@ -46,6 +49,12 @@ def main() -> None:
     parser.add_argument("--save", type=Path, default=None,
                         help="also write the checkpoint with this actor-critic beside its world model here")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--init-from", type=Path, default=None,
+                        help="warm start: the actor-critic of this checkpoint instead of a fresh one")
+    parser.add_argument("--curve-every", type=int, default=0,
+                        help="score the agent every N updates on --curve-episodes real episodes (0: only at the end)")
+    parser.add_argument("--curve-episodes", type=int, default=16)
+    parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     ckpt = load_checkpoint(args.ckpt)
@@ -53,12 +62,30 @@ def main() -> None:
     config = ckpt.config.actor_critic
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
-    trainer = ActorCriticTrainer(ActorCritic(config), components.tokenizer, components.world_model,
+    net = ActorCritic(config)
+    if args.init_from is not None:
+        load_checkpoint(args.init_from).load_into("actor_critic", net)
+    trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
                                  StoreStarts(sampler, config.burn_in), config, "cpu", seed=args.seed)
-    start = time.perf_counter()
-    for _ in tqdm(range(args.updates), desc="actor-critic", mininterval=10):
-        trainer.train_step()
-    train_s = time.perf_counter() - start
+    curve, imagined, train_s = [], [], 0.0
+
+    def point(updates: int) -> None:  # real score of the current policy (eval seed 4321: not the final one's)
+        policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=4321)
+        real = score(policy, "crafter", args.curve_episodes, envs=8, seed=4321)
+        recent = imagined[-args.curve_every:] if imagined else [float("nan")]
+        curve.append({"updates": updates, "crafter_score": real["crafter_score"], "mean_return": real["mean_return"],
+                      "imagined_return": sum(recent) / len(recent), "train_s": round(train_s, 1)})
+        trainer.online.train()
+        print(json.dumps(curve[-1]), flush=True)
+
+    if args.curve_every:
+        point(0)
+    for step in tqdm(range(1, args.updates + 1), desc="actor-critic", mininterval=10):
+        start = time.perf_counter()
+        imagined.append(trainer.train_step().metrics["imagined_return"])
+        train_s += time.perf_counter() - start
+        if args.curve_every and step % args.curve_every == 0:
+            point(step)
     if args.save is not None:
         modules = {"tokenizer": components.tokenizer, "world_model": components.world_model,
                    "actor_critic": trainer.online}
@@ -72,12 +99,21 @@ def main() -> None:
         "seed": args.seed,
         "updates": args.updates,
         "train_s": train_s,
+        "init_from": None if args.init_from is None else str(args.init_from),
+        "curve": curve,
         **score(policy, "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
     }
     print(json.dumps(result), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
+    if curve and args.curve_png is not None:
+        xs = [c["updates"] for c in curve]
+        line_plot(args.curve_png, {f"real Crafter score % ({args.curve_episodes} episodes)":
+                                   (xs, [c["crafter_score"] for c in curve]),
+                                   "real return": (xs, [c["mean_return"] for c in curve])},
+                  title=f"actor-critic in the frozen dream of {args.ckpt.name}", xlabel="actor-critic updates",
+                  ylabel="score % / return", hlines={"uniform random: 1.50%": 1.50})
 
 
 if __name__ == "__main__":
