@@ -41,6 +41,8 @@ class Collect:
     actor-critic of `--agent-ckpt` (sampled at temperature 1)."""
     agent_ckpt: Path | None = None
     """Checkpoint whose actor-critic acts when `--epsilon` < 1 (e.g. the shipped one)."""
+    threads: int | None = None
+    """torch intra-op threads of the agent (default: torch's choice; see the README's "Threads" note)."""
     length: int | None = None
     """Episode time limit (env default if unset). crafter: env steps (default 10000); atari:<Game>: raw
     frames since the game reset, 4 per agent step, no-ops included (the env's `max_raw_frames`; default
@@ -113,7 +115,8 @@ class Collect:
 
 @dataclass
 class Play:
-    """Play Crafter inside the dream with the keyboard (or watch the agent dream, or play the real env)."""
+    """Play inside the dream with the keyboard (or watch the agent dream, or play the real env): Crafter, or the
+    Atari game of an Atari checkpoint (keys: space fire, w/a/s/d, q/e/z/c diagonals, i/j/k/l move + fire)."""
 
     ckpt: Path | None = None
     """Checkpoint to dream with (default: the shipped one)."""
@@ -143,23 +146,26 @@ class Play:
         import gymnasium as gym
 
         import deltasim  # noqa: F401  (registers the dream env)
+        from deltasim.dream.registration import resolve_checkpoint
         from deltasim.envs import make_real_env
-        from deltasim.play import PlaySession
+        from deltasim.play import PlaySession, action_names_for
 
-        if self.real:
-            env = make_real_env("crafter")
-        else:
-            kwargs = {"device": self.device} if self.ckpt is None else {"ckpt": self.ckpt, "device": self.device}
-            env = gym.make("DeltaIris-Crafter-v0", **kwargs)
-        agent = None
-        if self.agent:
-            from deltasim.dream.registration import resolve_checkpoint
-            from deltasim.training.agents import native_agent_from_checkpoint
-
-            agent = native_agent_from_checkpoint(resolve_checkpoint(self.ckpt, "crafter"), self.device)
         if self.max_frames is not None and self.max_frames < 1:
             raise ValueError(f"--max-frames must be >= 1, got {self.max_frames}")
-        session = PlaySession(env, agent=agent, scale=self.scale, record_dir=self.record_dir, seed=self.seed)
+        ckpt = None if self.real and not self.agent and self.ckpt is None else resolve_checkpoint(self.ckpt, None)
+        env_id = "crafter" if ckpt is None else ckpt.env_id  # the game comes from the checkpoint
+        if self.real:
+            env = make_real_env(env_id)
+        else:
+            dream_id = "DeltaIris-Crafter-v0" if env_id == "crafter" else "DeltaIris-Atari-v0"
+            env = gym.make(dream_id, ckpt=ckpt, device=self.device)
+        agent = None
+        if self.agent:
+            from deltasim.training.agents import native_agent_from_checkpoint
+
+            agent = native_agent_from_checkpoint(ckpt, self.device)
+        session = PlaySession(env, agent=agent, scale=self.scale, record_dir=self.record_dir, seed=self.seed,
+                              action_names=action_names_for(env_id))
         if session.headless:
             driver = session.video_driver
             if self.max_frames is None:

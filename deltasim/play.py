@@ -32,6 +32,26 @@ CRAFTER_KEYS: dict[int, str] = {
 }
 """pygame key -> Crafter action name."""
 
+ATARI_KEYS: dict[int, str] = {
+    pygame.K_SPACE: "FIRE", pygame.K_w: "UP", pygame.K_s: "DOWN", pygame.K_a: "LEFT", pygame.K_d: "RIGHT",
+    pygame.K_q: "UPLEFT", pygame.K_e: "UPRIGHT", pygame.K_z: "DOWNLEFT", pygame.K_c: "DOWNRIGHT",
+    pygame.K_i: "UPFIRE", pygame.K_k: "DOWNFIRE", pygame.K_j: "LEFTFIRE", pygame.K_l: "RIGHTFIRE",
+}
+"""pygame key -> Atari action meaning (the game's minimal action set keeps the ones it has)."""
+
+
+def action_names_for(env_id: str) -> list[str]:
+    """Names of an env's actions, by index: Crafter's, or the Atari game's minimal action set."""
+    if env_id == "crafter":
+        return list(ACTION_NAMES)
+    from deltasim.envs import make_real_env
+
+    env = make_real_env(env_id)
+    try:
+        return list(env.unwrapped.get_action_meanings())
+    finally:
+        env.close()
+
 HEADER = 24  # pixels of status text above the frame
 
 Agent = Callable[[np.ndarray], int]
@@ -42,10 +62,15 @@ class PlaySession:
     """One env on screen; `tick()` advances it by one step (a person's key, the agent, or noop)."""
 
     def __init__(self, env: gymnasium.Env, agent: Agent | None = None, scale: int = 8,
-                 record_dir: str | Path = "recordings", seed: int | None = None) -> None:
+                 record_dir: str | Path = "recordings", seed: int | None = None,
+                 action_names: list[str] | None = None) -> None:
+        """`action_names` (default Crafter's) picks the key map: Crafter's, or Atari's for ALE meanings."""
         self.env, self.agent, self.scale = env, agent, scale
         self.record_dir = Path(record_dir)
-        self.actions = {key: ACTION_NAMES.index(name) for key, name in CRAFTER_KEYS.items()}
+        self.action_names = list(action_names or ACTION_NAMES)
+        keys = CRAFTER_KEYS if self.action_names == list(ACTION_NAMES) else ATARI_KEYS
+        self.actions = {key: self.action_names.index(name) for key, name in keys.items() if name in self.action_names}
+        self.noop = next(i for i, name in enumerate(self.action_names) if name.lower() == "noop")
         self.paused = False
         self.quit = False
         self.recording: list[np.ndarray] | None = None
@@ -97,7 +122,7 @@ class PlaySession:
         if self.agent is not None:
             action = int(self.agent(self.obs))
         else:
-            action = self.pending if self.pending is not None else ACTION_NAMES.index("noop")
+            action = self.pending if self.pending is not None else self.noop
         self.pending = None
         self.obs, reward, terminated, truncated, _ = self.env.step(action)
         self.steps += 1
@@ -112,7 +137,7 @@ class PlaySession:
     def draw(self) -> None:
         """Blit the current frame and the header."""
         self.screen.fill((0, 0, 0))
-        text = (f"step {self.steps}  {ACTION_NAMES[self.last_action]}  r {self.last_reward:+.1f}  "
+        text = (f"step {self.steps}  {self.action_names[self.last_action]}  r {self.last_reward:+.1f}  "
                 f"return {self.episode_return:.1f}{'  PAUSED' if self.paused else ''}"
                 f"{'  REC' if self.recording is not None else ''}")
         self.screen.blit(self.font.render(text, True, (255, 255, 255)), (4, 4))

@@ -50,3 +50,22 @@ def test_look_commands_take_the_env_from_the_checkpoint(breakout_ckpt, tmp_path,
     out = tmp_path / "breakout.gif"
     assert main(["video", "--ckpt", str(breakout_ckpt), "--out", str(out), "--steps", "3", "--burn-in", "2"]) == 0
     assert out.stat().st_size > 0
+
+
+def test_play_an_atari_dream_with_the_games_keys(breakout_ckpt, tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setitem(os.environ, "SDL_VIDEODRIVER", "dummy")
+    import pygame
+
+    from deltasim.cli import main
+    from deltasim.play import PlaySession, action_names_for
+
+    names = action_names_for("atari:Breakout")
+    assert names == ["NOOP", "FIRE", "RIGHT", "LEFT"]
+    session = PlaySession(gym.make("DeltaIris-Atari-v0", ckpt=breakout_ckpt), scale=1, record_dir=tmp_path,
+                          action_names=names)
+    session.run(fps=0, keys=[pygame.K_SPACE, pygame.K_a])
+    assert session.last_action == names.index("LEFT") and session.actions[pygame.K_SPACE] == names.index("FIRE")
+    argv = ["play", "--ckpt", str(breakout_ckpt), "--max-frames", "3", "--fps", "0", "--record-dir", str(tmp_path)]
+    assert main(argv) == 0
