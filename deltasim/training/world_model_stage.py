@@ -215,6 +215,7 @@ class WorldModelStage:
         bar = tqdm(
             total=tok_total + wm_total, initial=done, disable=not self.stage.progress, desc="world model"
         )
+        self._bar = bar
         for name, trainer, total in plan:
             bar.set_description(f"{name.replace('_', ' ')} updates")
             optim = trainer.config
@@ -237,6 +238,7 @@ class WorldModelStage:
                 if trainer.steps % self.stage.eval_every == 0 or trainer.steps == total:
                     self._evaluate_and_save(writer, done)
         bar.close()
+        self._bar = None
         if not self.history or self.history[-1]["step"] != done:
             self._evaluate_and_save(writer, done)
         writer.close()
@@ -244,7 +246,13 @@ class WorldModelStage:
         return self.stage.out
 
     def _evaluate_and_save(self, writer: SummaryWriter, step: int) -> None:
+        bar = getattr(self, "_bar", None)
+        if bar is not None:  # the evaluation takes ~20-60 s on CPU: say so on the bar
+            label = bar.desc
+            bar.set_description(f"held-out evaluation at update {step}")
         metrics = self.evaluate()
+        if bar is not None:
+            bar.set_description(label)
         for key, value in metrics.items():
             writer.add_scalar(f"eval/{key}", value, step)
         self.history.append({"step": step, **metrics})
