@@ -217,7 +217,8 @@ class WorldModelStage:
         )
         self._bar = bar
         for name, trainer, total in plan:
-            bar.set_description(f"{name.replace('_', ' ')} updates")
+            self._phase = f"{name.replace('_', ' ')} updates"
+            bar.set_description(self._phase)
             optim = trainer.config
             trainer.total_steps = total
             if name == "world_model" and self.stage.cache_tokens and trainer.steps < total:
@@ -247,12 +248,12 @@ class WorldModelStage:
 
     def _evaluate_and_save(self, writer: SummaryWriter, step: int) -> None:
         bar = getattr(self, "_bar", None)
+        bar = None if bar is None or bar.disable else bar
         if bar is not None:  # the evaluation takes ~20-60 s on CPU: say so on the bar
-            label = bar.desc
             bar.set_description(f"held-out evaluation at update {step}")
         metrics = self.evaluate()
         if bar is not None:
-            bar.set_description(label)
+            bar.set_description(self._phase)
         for key, value in metrics.items():
             writer.add_scalar(f"eval/{key}", value, step)
         self.history.append({"step": step, **metrics})
