@@ -193,20 +193,29 @@ def markdown(results: dict) -> str:
         f"{results['runs_wall_s'] / 60:.1f} min for the five runs (training + evaluation) + {collect_s:.0f} s "
         f"collection, {results['machine']['threads']} torch thread, `nice 10`, on 2 shared AVX2 cores.",
         "",
-        "| tokenizer | params | held-out L2 (ours) | L2 (paper) | max-pixel err (ours) | max-pixel (paper) "
-        "| codebook usage | code entropy (bits) | distinct codes per slot | s/update |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| tokenizer | params | held-out L2 (ours) | L2, tokens shuffled across the batch | L2 (paper) "
+        "| max-pixel err (ours) | max-pixel (paper) | codebook usage | code entropy (bits) | distinct codes per slot "
+        "| s/update |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, (label, _) in TOKENIZERS.items():
         r, p, f = runs[name], PAPER[name], runs[name]["final"]
         lines.append(
-            f"| {label} | {r['parameters']['tokenizer'] / 1e6:.2f} M | {f['tokenizer/l2']:.6f} | {p['l2']:.6f} | "
+            f"| {label} | {r['parameters']['tokenizer'] / 1e6:.2f} M | {f['tokenizer/l2']:.6f} | "
+            f"{_fmt(f.get('tokenizer/l2_shuffled_tokens'), '.6f')} | {p['l2']:.6f} | "
             f"{f['tokenizer/max_pixel_error']:.4f} | {_fmt(p.get('max_pixel_error'))} | "
             f"{f['tokenizer/codebook_usage']:.4f} | {f['tokenizer/codebook_entropy_bits']:.2f} | "
             f"{diag[name]['mean_distinct_codes_per_slot']:.1f} | {r['s_per_update']} |"
         )
     copy_l2 = diag["copy_previous_frame_l2"]
-    lines.append(f"| copy the previous frame (no model) | – | {copy_l2:.6f} | – | – | – | – | – | – | – |")
+    mean_l2 = runs["delta4"]["final"].get("tokenizer/l2_mean_frame")
+    lines.append(f"| copy the previous frame (no model) | – | {copy_l2:.6f} | – | – | – | – | – | – | – | – |")
+    lines.append(f"| the training data's mean frame (no model) | – | {_fmt(mean_l2, '.6f')} | – | – | – | – | – | – "
+                 "| – | – |")
+    lines.append("")
+    lines.append("Token information: how much worse the reconstruction gets when each transition is decoded with "
+                 "another transition's tokens (shuffled across the batch); ≈ 0 means the tokens carry nothing. "
+                 "Results written before session 5 lack the shuffled-token and mean-frame figures (–).")
     l2 = {k: runs[k]["final"]["tokenizer/l2"] for k in TOKENIZERS}
     best = min(l2.values())
     gaps = ", ".join(f"{k} {v / best:.3f}×" for k, v in l2.items())
