@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -37,10 +36,9 @@ from deltasim.data.episode import (
     Episode,
     EpisodeHeader,
     check_values,
-    data_checksum,
     encode_episode,
-    parse_header,
 )
+from deltasim.data.episode_maps import EpisodeMaps
 from deltasim.data.store_index import SUFFIX, EpisodeInfo, StoreIndex, scan_split
 from deltasim.data.store_marker import MARKER, STORE_FORMAT, STORE_VERSION, StoreError  # noqa: F401
 
@@ -74,7 +72,7 @@ class EpisodeStore:
         self._infos, self._corrupt = self._index.infos, self._index.corrupt  # shared, read-only here
         self.problems: list[str] = self._index.problems
         """Every corrupt file found (path: reason), each also reported by a warning."""
-        self._maps: OrderedDict[int, tuple[EpisodeHeader, np.memmap]] = OrderedDict()
+        self._maps = EpisodeMaps(_MAX_OPEN_MAPS)
         self._split_cache: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}
         self.generation = 0
         """Incremented whenever the index changes (a put, a clear or a refresh that found changes)."""
@@ -140,7 +138,7 @@ class EpisodeStore:
         self._index.next_id = max(self._index.next_id, store_marker.next_id(self.root))
         changed = self._index.scan(clean)
         for episode_id in changed:
-            self._maps.pop(episode_id, None)
+            self._maps.drop(episode_id)
         if changed:
             self.generation += 1
 
@@ -191,7 +189,7 @@ class EpisodeStore:
             "achievements": json.dumps(achievements),
         }
         path = self.path_for(episode_id, split)
-        self._maps.pop(episode_id, None)
+        self._maps.drop(episode_id)
         atomic_write(path, encode_episode(episode, meta))
         self._index.add(EpisodeInfo(episode_id, split, len(episode), complete, path, achievements))
         self.generation += 1
@@ -213,7 +211,7 @@ class EpisodeStore:
             self._index.next_id = max(self._index.next_id, max(episode_id for episode_id, _ in files) + 1)
             store_marker.raise_next_id(self.root, self._index.next_id)
         for episode_id in {episode_id for episode_id, _ in files} | set(self.ids(split)):
-            self._maps.pop(episode_id, None)  # close the memory maps before their files go
+            self._maps.drop(episode_id)  # close the memory maps before their files go
         removed = 0
         try:
             for _, path in files:
@@ -264,26 +262,8 @@ class EpisodeStore:
         return cached[1], cached[2]
 
     def _mapped(self, episode_id: int) -> tuple[EpisodeHeader, np.memmap]:
-        """Header and memory map of an episode file, from a small LRU (header parsed from the map itself)."""
-        if episode_id in self._maps:
-            self._maps.move_to_end(episode_id)
-            return self._maps[episode_id]
-        info = self.info(episode_id)
-        try:
-            buf = np.memmap(info.path, dtype=np.uint8, mode="r")
-            header = parse_header(lambda offset, n: buf[offset : offset + n].tobytes(), len(buf))
-        except (OSError, ValueError) as e:
-            raise StoreError(f"cannot read episode file {info.path}: {e}") from None
-        data = buf[header.data_start : header.data_start + header.data_bytes]
-        if header.crc32 is not None and data_checksum([data]) != header.crc32:
-            raise StoreError(
-                f"corrupt episode file {info.path}: its data does not match the checksum in its header "
-                "(flipped or overwritten bytes); delete or move the file and the store indexes without it"
-            )
-        self._maps[episode_id] = (header, buf)
-        while len(self._maps) > _MAX_OPEN_MAPS:
-            self._maps.popitem(last=False)
-        return header, buf
+        """Header and memory map of an episode file (`EpisodeMaps`: parsed and checksum-checked once)."""
+        return self._maps.get(episode_id, self.info(episode_id).path)
 
     def verify(self, split: str | None = None) -> list[str]:
         """Read every episode of `split` (both if None) once and check its checksum; returns one problem per
