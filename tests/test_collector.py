@@ -288,7 +288,7 @@ def test_atari_summary_lives_with_the_atari_score():
     assert np.isclose(s.human_normalized_score, (-20.0 + 20.7) / (14.6 + 20.7))
     no_game = atari_score.summarize_atari("Pong", [1.0], [5], [])
     assert no_game.mean_game_score is None and no_game.human_normalized_score is None
-    assert "no game ended" in no_game.format()
+    assert "no whole game ended" in no_game.format()
     with pytest.raises(ValueError, match="zero episodes"):
         atari_score.summarize_atari("Pong", [], [], [])
     with pytest.raises(ValueError, match="differ in length"):
