@@ -2,10 +2,10 @@
 
     python benchmarks/threads_under_load.py [--seconds 20]
 
-For each wait policy (`OMP_WAIT_POLICY` = ACTIVE, PASSIVE) and each load (none; one busy single-threaded
-process at `nice 19`; one at normal priority), a fresh process runs `cpu`-preset tokenizer updates
-(2 torch threads, batch 12 x 5) and then dream steps (16 envs, shipped checkpoint) for `--seconds` each and
-reports their rates. `import deltasim` sets PASSIVE unless the variable is set (see `deltasim/__init__.py`).
+For each setting (2 torch threads with `OMP_WAIT_POLICY` ACTIVE, torch's default, or PASSIVE; 1 thread) and each
+load (none; one busy single-threaded process at `nice 19`; one at normal priority), a fresh process runs
+`cpu`-preset tokenizer updates (batch 12 x 5) and then dream steps (16 envs, shipped checkpoint) for `--seconds`
+each and reports their rates.
 Writes `results/threads_under_load.json` and `.md`. Run it alone: it makes its own load.
 """
 
@@ -32,7 +32,7 @@ from deltasim.models.build import build_components
 from deltasim.training.component_trainer import TokenizerTrainer
 import gymnasium as gym
 seconds = float(sys.argv[1])
-torch.set_num_threads(2)
+torch.set_num_threads(int(sys.argv[2]))
 torch.manual_seed(0)
 config = make_config("cpu")
 tok = build_components(config).tokenizer
@@ -60,15 +60,16 @@ print(json.dumps({"tokenizer_updates_per_s": tok_rate, "dream_frames_per_s": n /
 SPIN = "import time\nwhile True:\n    sum(range(10000))\n"
 
 
-def measure(policy: str, load: str, seconds: float) -> dict:
-    """Rates of one worker process under `load` (`none`, `nice19`, `normal`) with OMP_WAIT_POLICY=`policy`."""
+def measure(policy: str, load: str, seconds: float, threads: int = 2) -> dict:
+    """Rates of one worker process (`threads` torch threads) under `load` (`none`, `nice19`, `normal`) with
+    OMP_WAIT_POLICY=`policy`."""
     competitor = None
     if load != "none":
         prefix = ["nice", "-n", "19"] if load == "nice19" else []
         competitor = subprocess.Popen([*prefix, sys.executable, "-c", SPIN])
     try:
-        env = {**os.environ, "OMP_WAIT_POLICY": policy, "OMP_NUM_THREADS": "2"}
-        out = subprocess.run([sys.executable, "-c", WORKER, str(seconds)], cwd=REPO, env=env, check=True,
+        env = {**os.environ, "OMP_WAIT_POLICY": policy, "OMP_NUM_THREADS": str(threads)}
+        out = subprocess.run([sys.executable, "-c", WORKER, str(seconds), str(threads)], cwd=REPO, env=env, check=True,
                              capture_output=True, text=True)
     finally:
         if competitor is not None:
@@ -85,20 +86,22 @@ def main() -> None:
     load_before = os.getloadavg()
     rows = []
     for load in ("none", "nice19", "normal"):
-        for policy in ("ACTIVE", "PASSIVE"):
+        for policy, threads in (("ACTIVE", 2), ("PASSIVE", 2), ("ACTIVE", 1)):
             start = time.perf_counter()
-            rates = measure(policy, load, args.seconds)
-            rows.append({"wait_policy": policy, "load": load, **rates, "seconds": time.perf_counter() - start})
+            rates = measure(policy, load, args.seconds, threads)
+            rows.append({"wait_policy": policy, "threads": threads, "load": load, **rates,
+                         "seconds": time.perf_counter() - start})
             print(json.dumps(rows[-1]), flush=True)
-    result = {"rows": rows, "seconds_each": args.seconds, "load_average_before": load_before, "threads": 2,
+    result = {"rows": rows, "seconds_each": args.seconds, "load_average_before": load_before,
               "cpu_count": os.cpu_count()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
-    lines = [f"2 torch threads, {os.cpu_count()} cores, load average before {load_before[0]:.2f}; "
+    lines = [f"{os.cpu_count()} cores, load average before {load_before[0]:.2f}; "
              f"{args.seconds:.0f} s per measurement.", "",
-             "| competing process | wait policy | tokenizer updates/s | dream frames/s (16 envs) |", "|---|---|---|---|"]
+             "| competing process | wait policy | torch threads | tokenizer updates/s | dream frames/s (16 envs) |",
+             "|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['load']} | {r['wait_policy']} | {r['tokenizer_updates_per_s']:.2f} | "
+        lines.append(f"| {r['load']} | {r['wait_policy']} | {r['threads']} | {r['tokenizer_updates_per_s']:.2f} | "
                      f"{r['dream_frames_per_s']:.1f} |")
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-import deltasim  # noqa: F401  (first: sets the OpenMP wait policy before torch loads)
+import deltasim  # noqa: F401  (registers the dream envs)
 
 
 def train_world_model_main(argv: list[str] | None = None) -> int:
