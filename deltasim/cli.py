@@ -221,7 +221,7 @@ class Video:
             raise ValueError(f"--out {self.out} must end in .mp4 or .gif")
         if self.steps < 1 or self.n < 1 or self.burn_in < 1 or self.fps < 1 or self.scale < 1:
             raise ValueError("--steps, --n, --burn-in, --fps and --scale must be >= 1")
-        print(f"rendering {self.kind} video of {self.steps} dreamed steps (about a minute on 2 CPU cores) ...",
+        print(f"rendering {self.kind} video of {self.steps} dreamed steps (seconds to a minute on 2 CPU cores) ...",
               flush=True)
 
         path, frames = make_video(self.ckpt, self.out, self.kind, self.steps, self.burn_in, self.n, self.seed,
