@@ -278,6 +278,12 @@ class EpisodeStore:
                     warnings.warn(str(err), stacklevel=2)
         return problems
 
+    def require_intact(self) -> None:
+        """`verify()` the whole store; StoreError naming every corrupt file if there is any."""
+        problems = self.verify()
+        if problems:
+            raise StoreError(f"{self.root}: {len(problems)} corrupt episode file(s): {'; '.join(problems)}")
+
     def read(self, episode_id: int, start: int, stop: int) -> dict[str, np.ndarray]:
         """Copy of steps [start, stop) of an episode, keyed like the Episode arrays; only that part is read."""
         length = self.info(episode_id).length

@@ -24,7 +24,7 @@ from deltasim.config import DeltaIrisConfig
 from deltasim.data.collector import Collector
 from deltasim.data.policies import EpsilonGreedy, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
-from deltasim.data.store import EpisodeStore, StoreError
+from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
 from deltasim.eval.real_eval import evaluate_policy
@@ -59,9 +59,7 @@ class DynaLoop:
         self.store = EpisodeStore.create(
             self.run_dir / "store", env_id=cfg.env_id, exist_ok=True, num_actions=cfg.world_model.num_actions
         )
-        problems = self.store.verify()  # a resumed run: never train on flipped bytes
-        if problems:
-            raise StoreError(f"{self.store.root}: corrupt episode files: {'; '.join(problems)}")
+        self.store.require_intact()  # a resumed run: never train on flipped bytes
         self.components = build_components(cfg).to(self.device)
         bf16 = cfg.autocast_bf16
         self.tok_trainer = TokenizerTrainer(self.components.tokenizer, cfg.tokenizer_optim, self.device, bf16)

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from deltasim.data.sampler import SegmentSampler
-from deltasim.data.store import EpisodeStore, StoreError
+from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StartContexts, make_start_bank
 from deltasim.eval.rollout_fidelity import (
     RealSegments,
@@ -53,9 +53,7 @@ class WorldModelStage:
             torch.set_num_threads(stage.threads)
         self.device = resolve_device(stage.device)
         self.store = EpisodeStore.open(stage.data)
-        problems = self.store.verify()  # reads every episode once: never train on flipped bytes
-        if problems:
-            raise StoreError(f"{stage.data}: {len(problems)} corrupt episode file(s): {'; '.join(problems)}")
+        self.store.require_intact()  # reads every episode once: never train on flipped bytes
         self.config = resolve_model_config(stage, self.store.env_id, self.device)
         torch.manual_seed(stage.seed)
         self.components: WorldModelComponents = build_components(self.config).to(self.device)
