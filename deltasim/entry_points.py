@@ -11,20 +11,30 @@ import sys
 import deltasim  # noqa: F401  (registers the dream envs)
 
 
-def train_world_model_main(argv: list[str] | None = None) -> int:
-    """`train_world_model.py` / `deltasim-train-world-model`: parse the stage options and run it."""
+def _run(prog: str, options_type: type, run, argv: list[str] | None):
+    """Parse `options_type` from `argv` and `run` it: (options, result), or None after printing a user error
+    (store, checkpoint, bad value, OS) as one line on stderr."""
     import tyro
 
     from deltasim.checkpoint import CheckpointError
     from deltasim.data.store import StoreError
-    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
 
     try:
-        stage = tyro.cli(WorldModelStageConfig, args=argv)
-        path = train_world_model(stage)
+        options = tyro.cli(options_type, args=argv)
+        return options, run(options)
     except (StoreError, CheckpointError, ValueError, OSError) as err:
-        print(f"train_world_model: {err}", file=sys.stderr)
+        print(f"{prog}: {err}", file=sys.stderr)
+        return None
+
+
+def train_world_model_main(argv: list[str] | None = None) -> int:
+    """`train_world_model.py` / `deltasim-train-world-model`: parse the stage options and run it."""
+    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
+
+    done = _run("train_world_model", WorldModelStageConfig, train_world_model, argv)
+    if done is None:
         return 1
+    stage, path = done
     run_dir = stage.resolved_run_dir()
     print(f"wrote {path}")
     print(f"run dir {run_dir}: eval.json (held-out metrics per evaluation), reconstructions.png, "
@@ -34,18 +44,12 @@ def train_world_model_main(argv: list[str] | None = None) -> int:
 
 def train_agent_main(argv: list[str] | None = None) -> int:
     """`train_agent.py` / `deltasim-train-agent`: parse the run options and run the Dyna loop."""
-    import tyro
-
-    from deltasim.checkpoint import CheckpointError
-    from deltasim.data.store import StoreError
     from deltasim.training.dyna import TrainAgentConfig, train_agent
 
-    try:
-        options = tyro.cli(TrainAgentConfig, args=argv)
-        run_dir = train_agent(options)
-    except (StoreError, CheckpointError, ValueError, OSError) as err:
-        print(f"train_agent: {err}", file=sys.stderr)
+    done = _run("train_agent", TrainAgentConfig, train_agent, argv)
+    if done is None:
         return 1
+    run_dir = done[1]
     print(f"run finished: {run_dir} (summary in {run_dir / 'summary.md'})")
     return 0
 

@@ -129,10 +129,10 @@ class Episode:
 def check_values(episode: Episode, num_actions: int | None = None) -> None:
     """ValueError unless every action is in [0, num_actions) (>= 0 if None) and every reward is finite."""
     actions = episode.actions
-    if len(actions) and (actions.min() < 0 or (num_actions is not None and actions.max() >= num_actions)):
-        bad = int(actions[(actions < 0) | (actions >= (num_actions or np.iinfo(np.int64).max))][0])
+    outside = (actions < 0) | (actions >= num_actions) if num_actions is not None else actions < 0
+    if outside.any():
         allowed = f"[0, {num_actions})" if num_actions is not None else ">= 0"
-        raise ValueError(f"action {bad} is outside the store's action range {allowed}")
+        raise ValueError(f"action {int(actions[outside][0])} is outside the store's action range {allowed}")
     if not np.isfinite(episode.rewards).all():
         step = int(np.flatnonzero(~np.isfinite(episode.rewards))[0])
         raise ValueError(f"reward {episode.rewards[step]} at step {step} is not finite")

@@ -176,12 +176,9 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
                 raise ValueError(f"actions must be an integer array of shape ({self.num_envs},): {err}") from None
             if array.dtype == object or not np.issubdtype(array.dtype, np.integer):
                 raise TypeError(f"actions must be integers (Discrete({self.num_actions})), got dtype {array.dtype}")
-            if array.shape != (self.num_envs,):
-                raise ValueError(f"actions must have shape ({self.num_envs},), got {array.shape}")
-            if array.min() < 0 or array.max() >= self.num_actions:  # numpy compares any integer dtype exactly
-                raise ValueError(f"actions must lie in [0, {self.num_actions}), got values in "
-                                 f"[{array.min()}, {array.max()}]")
-            return torch.from_numpy(array.astype(np.int64)).to(self.device)
+            if array.dtype.kind == "u" and array.size and array.max() > np.iinfo(np.int64).max:
+                raise ValueError(f"actions must lie in [0, {self.num_actions}), got values up to {array.max()}")
+            actions = torch.from_numpy(array.astype(np.int64))  # the checks below hold for every integer dtype
         tensor = actions
         if tensor.dtype in (torch.uint16, torch.uint32, torch.uint64):  # few torch ops exist for these
             tensor = tensor.to(torch.int64)  # (a uint64 above 2**63 wraps negative and is refused below)
