@@ -64,15 +64,16 @@ def markdown(result: dict) -> str:
     r, e = rollout["rewards"], rollout["terminations"]
     lines += [
         "",
-        "| events | real | imagined | found | recall | precision |",
-        "|---|---|---|---|---|---|",
+        "| events | real | imagined | found | recall | precision | recall at h = 1 (real context) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for sign in ("positive", "negative"):
+        h1 = (f"{r[f'{sign}_recall_h1']:.2f} of {r[f'{sign}_real_h1']:.0f}" if f"{sign}_recall_h1" in r else "–")
         lines.append(f"| reward {sign} (\|r\| > 0.05, same sign, same step) | {r[f'{sign}_real']:.0f} | "
                      f"{r[f'{sign}_imagined']:.0f} | {r[f'{sign}_hits']:.0f} | {r[f'{sign}_recall']:.2f} | "
-                     f"{r[f'{sign}_precision']:.2f} |")
+                     f"{r[f'{sign}_precision']:.2f} | {h1} |")
     lines.append(f"| termination (within one step) | {e['real']:.0f} | {e['imagined']:.0f} | {e['hits']:.0f} | "
-                 f"{e['recall']:.2f} | {e['precision']:.2f} |")
+                 f"{e['recall']:.2f} | {e['precision']:.2f} | – |")
     lines += [
         "",
         f"Tokenizer on held-out transitions: L2 {tok['l2']:.5f} with the true tokens, {tok['l2_shuffled_tokens']:.5f} "

@@ -31,6 +31,8 @@ def test_reward_detection_by_sign() -> None:
     assert out["positive_recall"] == 0.5 and out["positive_precision"] == 0.5
     assert out["negative_real"] == 1 and out["negative_imagined"] == 2 and out["negative_hits"] == 0
     assert out["recall"] == pytest.approx(1 / 3) and out["precision"] == pytest.approx(1 / 4)
+    assert out["positive_real_h1"] == 1 and out["positive_recall_h1"] == 1.0  # row 0's +1 at step 0 is found
+    assert out["negative_real_h1"] == 0 and np.isnan(out["negative_recall_h1"])
     valid[0, 0] = False  # an invalid step counts for nothing
     assert reward_detection(dream, real, valid)["positive_real"] == 1
 

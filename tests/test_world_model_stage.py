@@ -176,3 +176,42 @@ def test_warm_start_rejects_unknown_components_and_other_tokenizer_kinds(store_d
         WorldModelStage(
             _stage(store_dir, tmp_path / "b.safetensors", init_from=tiny_ckpt, tokenizer_kind="iris")
         )
+
+
+def test_select_best_writes_the_lowest_heldout_loss_and_resume_keeps_it(store_dir, tmp_path):
+    out = tmp_path / "wm.safetensors"
+    stage = _stage(store_dir, out, tokenizer_steps=2, world_model_steps=8, eval_every=2, select="best")
+    train_world_model(stage)
+    run_dir = out.with_name(out.name + ".run")
+    history = json.loads((run_dir / "eval.json").read_text())
+    scored = [(e["world_model/total"], e["step"]) for e in history if "world_model/total" in e]
+    assert len(scored) >= 3  # every evaluation of the world-model phase is a candidate
+    best_value, best_step = min(scored)
+    chosen = load_checkpoint(out)
+    assert chosen.provenance["eval"]["step"] == best_step
+    assert chosen.provenance["world_model_steps"] == best_step - 2
+    assert (run_dir / "best.safetensors").read_bytes() == out.read_bytes()
+    resumed = WorldModelStage(_stage(store_dir, out, tokenizer_steps=2, world_model_steps=8, eval_every=2,
+                                     select="best", resume=True))
+    assert resumed.best == {"step": best_step, "value": best_value}
+    last = _stage(store_dir, tmp_path / "last.safetensors", tokenizer_steps=2, world_model_steps=8, eval_every=2)
+    train_world_model(last)
+    assert load_checkpoint(last.out).provenance["world_model_steps"] == 8
+
+
+def test_stage_trains_on_decoded_frames_when_the_preset_asks(store_dir, tmp_path, monkeypatch):
+    from deltasim.training import world_model_stage
+
+    original = world_model_stage.resolve_model_config
+
+    def with_decoded(stage, env_id, device):
+        config = original(stage, env_id, device)
+        config.world_model.decoded_frames_fraction = 0.5
+        return config
+
+    monkeypatch.setattr(world_model_stage, "resolve_model_config", with_decoded)
+    stage = WorldModelStage(_stage(store_dir, tmp_path / "wm.safetensors", tokenizer_steps=1, world_model_steps=2))
+    stage.run()
+    cache = stage.wm_trainer.decoded_frames
+    assert cache is not None and len(cache) > 0 and cache.tokens is stage.wm_trainer.token_cache
+    assert load_checkpoint(stage.stage.out).config.world_model.decoded_frames_fraction == 0.5

@@ -144,4 +144,11 @@ class WorldModelConfig:
     (Crafter's rewards are rare; 1 is the paper's plain mean)."""
     end_event_weight: float = 1.0
     """Class balance: weight of the termination CE at steps that end the episode, relative to the others."""
+    decoded_frames_fraction: float = 0.0
+    """Share of each training batch's segments whose I-token frames are the frozen tokenizer's open-loop
+    decodings of the true tokens (`training.decoded_frame_cache`), the kind of frame the dream feeds back,
+    instead of the real frames; 0 is the paper. Used by the world-model stage (which freezes the tokenizer);
+    the Dyna loop, whose tokenizer changes every epoch, trains on real frames."""
+    decoded_frames_chain: int = 16
+    """Those decodings restart from the real frame every this many frames."""
 

@@ -49,6 +49,7 @@ def _cpu() -> DeltaIrisConfig:
             frame_cnn_latent_dim=4,
             reward_event_weight=4.0,
             end_event_weight=4.0,
+            decoded_frames_fraction=0.5,  # the heads see the dream's kind of frames (decoded_frame_cache.py)
         ),
         tokenizer_optim=OptimConfig(
             steps_first_epoch=600, steps_per_epoch=100, batch_size=12, seq_len=5, lr=1e-3, warmup_steps=100,

@@ -143,7 +143,8 @@ def _ratio(num: int, den: int) -> float:
 
 
 def reward_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) -> dict[str, float]:
-    """Precision/recall of imagined reward events against real ones (same step, same sign), (S, H) arrays."""
+    """Precision/recall of imagined reward events against real ones (same step, same sign), (S, H) arrays;
+    `*_recall_h1`: the recall at the first step alone, whose context is all real (the head's own quality)."""
     out: dict[str, float] = {}
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
         real_ev = (np.sign(real) == sign) & (np.abs(real) > REWARD_EVENT) & valid
@@ -153,6 +154,9 @@ def reward_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) 
         out[f"{name}_recall"], out[f"{name}_precision"] = _ratio(hits, int(real_ev.sum())), \
             _ratio(hits, int(dream_ev.sum()))
         out[f"{name}_hits"] = float(hits)
+        first = real_ev[:, 0]  # the first imagined step, from an all-real context: the head without dream drift
+        out[f"{name}_real_h1"] = float(first.sum())
+        out[f"{name}_recall_h1"] = _ratio(int((first & dream_ev[:, 0]).sum()), int(first.sum()))
     hits = out["positive_hits"] + out["negative_hits"]
     out["recall"] = _ratio(int(hits), int(out["positive_real"] + out["negative_real"]))
     out["precision"] = _ratio(int(hits), int(out["positive_imagined"] + out["negative_imagined"]))

@@ -13,6 +13,7 @@ from torch import nn
 
 from deltasim.config import OptimConfig
 from deltasim.data.sampler import Batch
+from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.optim import autocast, make_adamw, optimizer_step
 from deltasim.training.token_cache import TokenCache
 
@@ -102,11 +103,23 @@ class WorldModelTrainer(ComponentTrainer):
     ) -> None:
         super().__init__(world_model, config, device, bf16)
         self.tokenizer = tokenizer
+        fraction = world_model.config.decoded_frames_fraction
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"decoded_frames_fraction must be in [0, 1], got {fraction}")
         self.token_cache: TokenCache | None = None
         """Set (by a caller that froze the tokenizer) to read tokens from the cache instead of re-encoding."""
+        self.decoded_frames: DecodedFrameCache | None = None
+        """Set (by a caller that froze the tokenizer) so that the first `decoded_frames_fraction` of each
+        training batch's segments get the tokenizer's open-loop decoded frames as I-token inputs."""
 
     def losses(self, batch: Batch):
         frames = batch.float_frames()  # (B, T, 3, 64, 64)
+        fraction = self.module.config.decoded_frames_fraction
+        if self.decoded_frames is not None and fraction > 0 and self.module.training:
+            rows = round(fraction * frames.shape[0])  # the sampler's rows are already in random order
+            if rows > 0:
+                decoded = self.decoded_frames.batch_frames(batch)[:rows]  # (R, T, 3, 64, 64) uint8
+                frames[:rows] = decoded.to(frames.device).float().div_(255.0)
         if self.token_cache is not None:
             tokens = self.token_cache.batch_tokens(batch)  # (B, T-1, K)
         else:

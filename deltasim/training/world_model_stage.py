@@ -18,6 +18,7 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from deltasim.data.atomic_files import atomic_write
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.starts import StartContexts, make_start_bank
@@ -30,6 +31,7 @@ from deltasim.eval.rollout_fidelity import (
 )
 from deltasim.models.build import WorldModelComponents, build_components
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
+from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.evaluation import (
     heldout_batches,
     save_reconstruction_grid,
@@ -40,6 +42,9 @@ from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
 from deltasim.training.token_cache import TokenCache
 from deltasim.training.world_model_stage_config import WorldModelStageConfig, resolve_model_config
+
+BEST_METRIC = "world_model/total"
+"""Held-out figure (lower is better) that picks `best.safetensors`: the world model's weighted loss."""
 
 __all__ = ["WorldModelStage", "WorldModelStageConfig", "resolve_model_config", "train_world_model"]
 
@@ -80,6 +85,8 @@ class WorldModelStage:
         self.state_path = self.run_dir / "train_state.safetensors"
         self.history: list[dict] = []
         self.wall_s = 0.0
+        self.best: dict | None = None
+        """The held-out evaluation with the lowest world-model loss so far (`best.safetensors`)."""
         if stage.resume and self.state_path.exists():
             self._load_state()
         elif stage.resume:
@@ -134,6 +141,7 @@ class WorldModelStage:
             "rng": rng_state(),
             "history": self.history,
             "wall_s": self.wall_s,
+            "best": self.best,
         }
         optimizers = {name: t.optimizer for name, t in self._trainers().items()}
         save_training_state(self.state_path, optimizers, extra, modules=self.components.modules())
@@ -146,6 +154,7 @@ class WorldModelStage:
         self.sampler.load_state_dict(extra["sampler"])
         set_rng_state(extra["rng"])
         self.history, self.wall_s = extra["history"], extra["wall_s"]
+        self.best = extra.get("best")
         print(f"resumed from {self.state_path} at steps {extra['steps']}")
 
     def evaluate(self) -> dict[str, float]:
@@ -221,6 +230,13 @@ class WorldModelStage:
             trainer.total_steps = total
             if name == "world_model" and self.stage.cache_tokens and trainer.steps < total:
                 self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
+                wm_config = self.config.world_model
+                if wm_config.decoded_frames_fraction > 0:
+                    self.wm_trainer.decoded_frames = DecodedFrameCache(
+                        self.wm_trainer.token_cache, chain=wm_config.decoded_frames_chain
+                    )
+            elif name == "world_model" and self.config.world_model.decoded_frames_fraction > 0:
+                print("warning: decoded_frames_fraction needs the token cache (--cache-tokens); real frames only")
             while trainer.steps < total:
                 start = time.perf_counter()
                 batch = self.sampler.sample(name, optim.batch_size, optim.seq_len)
@@ -241,7 +257,12 @@ class WorldModelStage:
         if not self.history or self.history[-1]["step"] != done:
             self._evaluate_and_save(writer, done)
         writer.close()
-        self._checkpoint(self.stage.out)
+        best = self.run_dir / "best.safetensors"
+        if self.stage.select == "best" and self.best is not None and best.exists():
+            print(f"selected the held-out best, update {self.best['step']}: {BEST_METRIC} {self.best['value']:.4f}")
+            atomic_write(Path(self.stage.out), [best.read_bytes()])
+        else:
+            self._checkpoint(self.stage.out)
         return self.stage.out
 
     def _evaluate_and_save(self, writer: SummaryWriter, step: int) -> None:
@@ -256,8 +277,12 @@ class WorldModelStage:
             writer.add_scalar(f"eval/{key}", value, step)
         self.history.append({"step": step, **metrics})
         (self.run_dir / "eval.json").write_text(json.dumps(self.history, indent=1))
-        self._save_state()
         self._checkpoint(self.run_dir / "latest.safetensors")
+        value = metrics.get(BEST_METRIC)
+        if value is not None and (self.best is None or value < self.best["value"]):
+            self.best = {"step": step, "value": value}
+            self._checkpoint(self.run_dir / "best.safetensors")
+        self._save_state()
 
 
 def train_world_model(stage: WorldModelStageConfig) -> Path:

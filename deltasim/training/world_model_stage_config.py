@@ -58,6 +58,9 @@ class WorldModelStageConfig:
     """Show a tqdm progress bar."""
     threads: int | None = None
     """torch intra-op threads (default: torch's choice, all cores). See the README's "Threads" note."""
+    select: Literal["last", "best"] = "last"
+    """Checkpoint written to `out`: the one after the last update, or the world model with the lowest held-out
+    loss among the evaluations (every `eval_every` updates; also kept as `<run_dir>/best.safetensors`)."""
     cache_tokens: bool = True
     """Encode each stored transition once with the frozen tokenizer for the world-model updates, instead of
     re-encoding every batch (same tokens, about half of a world-model update's FLOPs saved)."""
