@@ -42,7 +42,7 @@ class Collect:
     agent_ckpt: Path | None = None
     """Checkpoint whose actor-critic acts when `--epsilon` < 1 (e.g. the shipped one)."""
     threads: int | None = None
-    """torch intra-op threads of the agent (default: torch's choice; see the README's "Threads" note)."""
+    """torch intra-op threads of the agent (default: the cores not busy with other work; README "Threads")."""
     length: int | None = None
     """Episode time limit (env default if unset). crafter: env steps (default 10000); atari:<Game>: raw
     frames since the game reset, 4 per agent step, no-ops included (the env's `max_raw_frames`; default
@@ -131,7 +131,7 @@ class Play:
     device: str = "cpu"
     """Device of the world model."""
     threads: int | None = None
-    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
+    """torch intra-op threads (default: the cores not busy with other work; see the README's "Threads" note)."""
     seed: int | None = None
     """Seed of the first episode."""
     record_dir: Path = Path("recordings")
@@ -211,7 +211,7 @@ class Video:
     device: str = "cpu"
     """Device of the world model."""
     threads: int | None = None
-    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
+    """torch intra-op threads (default: the cores not busy with other work; see the README's "Threads" note)."""
 
     def run(self) -> int:
         """Render and write the video."""
@@ -247,7 +247,7 @@ class Dream:
     device: str = "cpu"
     """Device of the world model."""
     threads: int | None = None
-    """torch intra-op threads (default: torch's choice; see the README's "Threads" note)."""
+    """torch intra-op threads (default: the cores not busy with other work; see the README's "Threads" note)."""
     seed: int = 0
     """Seed of the dreams and the random actions."""
     progress: bool = True
@@ -314,14 +314,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         COMMANDS, prog="python -m deltasim", args=None if argv is None else list(argv)
     )
     name = next(k for k, v in COMMANDS.items() if isinstance(command, v))
-    threads = getattr(command, "threads", None)
-    if threads is not None:
-        if threads < 1:
-            print(f"deltasim {name}: --threads must be >= 1, got {threads}", file=sys.stderr)
-            return 2
-        import torch
+    if hasattr(command, "threads"):
+        from deltasim.threads import apply_threads
 
-        torch.set_num_threads(threads)
+        try:
+            apply_threads(command.threads)  # None: the cores other work leaves free (deltasim/threads.py)
+        except ValueError as err:
+            print(f"deltasim {name}: {err}", file=sys.stderr)
+            return 2
     try:
         return command.run()
     except (CheckpointError, StoreError, ValueError, OSError) as err:

@@ -29,6 +29,7 @@ from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
 from deltasim.eval.real_eval import evaluate_policy
 from deltasim.models.build import build_components
+from deltasim.threads import apply_threads
 from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
@@ -45,8 +46,7 @@ class DynaLoop:
         """`config` replaces the preset of a fresh run (e.g. a tiny config with fewer steps)."""
         self.options, self.config, self.run_dir, resuming = resolve_run(options, config)
         opts, cfg, dyna = self.options, self.config, self.config.dyna
-        if opts.threads:
-            torch.set_num_threads(opts.threads)
+        apply_threads(opts.threads)
         self.device = resolve_device(opts.device)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         run_report.write_json(

@@ -42,7 +42,7 @@ class TrainAgentConfig:
     seed: int = 0
     """Seed of models, sampler, envs and policies."""
     threads: int | None = None
-    """torch intra-op threads (default: torch's choice)."""
+    """torch intra-op threads (default: the cores not busy with other work; see the README's "Threads" note)."""
     progress: bool = True
     """Show progress bars."""
     collect_steps_first_epoch: int | None = None

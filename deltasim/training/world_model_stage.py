@@ -30,6 +30,7 @@ from deltasim.eval.rollout_fidelity import (
     sample_segments,
 )
 from deltasim.models.build import WorldModelComponents, build_components
+from deltasim.threads import apply_threads
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
 from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.evaluation import (
@@ -54,8 +55,7 @@ class WorldModelStage:
 
     def __init__(self, stage: WorldModelStageConfig) -> None:
         self.stage = stage
-        if stage.threads is not None:
-            torch.set_num_threads(stage.threads)
+        apply_threads(stage.threads)
         self.device = resolve_device(stage.device)
         self.store = EpisodeStore.open(stage.data)
         self.store.require_intact()  # reads every episode once: never train on flipped bytes

@@ -57,7 +57,7 @@ class WorldModelStageConfig:
     progress: bool = True
     """Show a tqdm progress bar."""
     threads: int | None = None
-    """torch intra-op threads (default: torch's choice, all cores). See the README's "Threads" note."""
+    """torch intra-op threads (default: the cores not busy with other work; see the README's "Threads" note)."""
     select: Literal["last", "best"] = "last"
     """Checkpoint written to `out`: the one after the last update, or the world model with the lowest held-out
     loss among the evaluations (every `eval_every` updates; also kept as `<run_dir>/best.safetensors`)."""
