@@ -2,7 +2,8 @@
 
     python benchmarks/threads_under_load.py [--seconds 20]
 
-For each setting (2 torch threads with `OMP_WAIT_POLICY` ACTIVE, torch's default, or PASSIVE; 1 thread) and each
+For each setting (2 torch threads with `OMP_WAIT_POLICY` ACTIVE, torch's default, or PASSIVE; 1 thread; deltasim's
+default without `--threads`, which counts the busy cores when it starts) and each
 load (none; one busy single-threaded process at `nice 19`; one at normal priority), a fresh process runs
 `cpu`-preset tokenizer updates (batch 12 x 5) and then dream steps (16 envs, shipped checkpoint) for `--seconds`
 each and reports their rates.
@@ -32,7 +33,8 @@ from deltasim.models.build import build_components
 from deltasim.training.component_trainer import TokenizerTrainer
 import gymnasium as gym
 seconds = float(sys.argv[1])
-torch.set_num_threads(int(sys.argv[2]))
+from deltasim.threads import apply_threads
+threads = apply_threads(None if sys.argv[2] == "default" else int(sys.argv[2]), announce=False)
 torch.manual_seed(0)
 config = make_config("cpu")
 tok = build_components(config).tokenizer
@@ -54,22 +56,28 @@ env.step(env.action_space.sample())
 n, start = 0, time.perf_counter()
 while time.perf_counter() - start < seconds:
     env.step(env.action_space.sample()); n += 16
-print(json.dumps({"tokenizer_updates_per_s": tok_rate, "dream_frames_per_s": n / (time.perf_counter() - start)}))
+print(json.dumps({"tokenizer_updates_per_s": tok_rate, "dream_frames_per_s": n / (time.perf_counter() - start),
+                  "threads_used": threads}))
 """
 
 SPIN = "import time\nwhile True:\n    sum(range(10000))\n"
 
 
-def measure(policy: str, load: str, seconds: float, threads: int = 2) -> dict:
-    """Rates of one worker process (`threads` torch threads) under `load` (`none`, `nice19`, `normal`) with
-    OMP_WAIT_POLICY=`policy`."""
+def measure(policy: str, load: str, seconds: float, threads: int | None = 2) -> dict:
+    """Rates of one worker process (`threads` torch threads; None: deltasim's default, `deltasim.threads`) under
+    `load` (`none`, `nice19`, `normal`) with OMP_WAIT_POLICY=`policy`."""
     competitor = None
     if load != "none":
         prefix = ["nice", "-n", "19"] if load == "nice19" else []
         competitor = subprocess.Popen([*prefix, sys.executable, "-c", SPIN])
     try:
-        env = {**os.environ, "OMP_WAIT_POLICY": policy, "OMP_NUM_THREADS": str(threads)}
-        out = subprocess.run([sys.executable, "-c", WORKER, str(seconds), str(threads)], cwd=REPO, env=env, check=True,
+        env = {**os.environ, "OMP_WAIT_POLICY": policy}
+        env.pop("OMP_NUM_THREADS", None)
+        if threads is not None:
+            env["OMP_NUM_THREADS"] = str(threads)
+        time.sleep(0.5)  # the competitor is spinning before the worker counts busy cores
+        arg = "default" if threads is None else str(threads)
+        out = subprocess.run([sys.executable, "-c", WORKER, str(seconds), arg], cwd=REPO, env=env, check=True,
                              capture_output=True, text=True)
     finally:
         if competitor is not None:
@@ -86,10 +94,10 @@ def main() -> None:
     load_before = os.getloadavg()
     rows = []
     for load in ("none", "nice19", "normal"):
-        for policy, threads in (("ACTIVE", 2), ("PASSIVE", 2), ("ACTIVE", 1)):
+        for policy, threads in (("ACTIVE", 2), ("PASSIVE", 2), ("ACTIVE", 1), ("ACTIVE", None)):
             start = time.perf_counter()
             rates = measure(policy, load, args.seconds, threads)
-            rows.append({"wait_policy": policy, "threads": threads, "load": load, **rates,
+            rows.append({"wait_policy": policy, "threads": "default" if threads is None else threads, "load": load, **rates,
                          "seconds": time.perf_counter() - start})
             print(json.dumps(rows[-1]), flush=True)
     result = {"rows": rows, "seconds_each": args.seconds, "load_average_before": load_before,
@@ -101,7 +109,8 @@ def main() -> None:
              "| competing process | wait policy | torch threads | tokenizer updates/s | dream frames/s (16 envs) |",
              "|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['load']} | {r['wait_policy']} | {r['threads']} | {r['tokenizer_updates_per_s']:.2f} | "
+        used = f" (chose {r['threads_used']})" if r["threads"] == "default" else ""
+        lines.append(f"| {r['load']} | {r['wait_policy']} | {r['threads']}{used} | {r['tokenizer_updates_per_s']:.2f} | "
                      f"{r['dream_frames_per_s']:.1f} |")
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
