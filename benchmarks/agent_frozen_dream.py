@@ -54,12 +54,15 @@ def main() -> None:
     parser.add_argument("--curve-every", type=int, default=0,
                         help="score the agent every N updates on --curve-episodes real episodes (0: only at the end)")
     parser.add_argument("--curve-episodes", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=None, help="actor-critic learning rate (default: the preset's)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     ckpt = load_checkpoint(args.ckpt)
     components = load_components(ckpt, "cpu")
     config = ckpt.config.actor_critic
+    if args.lr is not None:
+        config.lr = args.lr
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
     net = ActorCritic(config)
@@ -100,6 +103,7 @@ def main() -> None:
         "updates": args.updates,
         "train_s": train_s,
         "init_from": None if args.init_from is None else str(args.init_from),
+        "lr": config.lr,
         "curve": curve,
         **score(policy, "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,

@@ -153,7 +153,7 @@ class BatchedImagination:
                              frame_embeddings=self.iembs if self.use_i else None)  # feeds [z^K, I, a]
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
         rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
-        terminated = sample_categorical(out.logits_ends, generator).bool()  # (N,)
+        terminated = wm.imagined_terminations(out.logits_ends, generator)  # (N,)
         sample = sample_categorical
         if random_tokens:
             def sample(logits, gen, _temperature):

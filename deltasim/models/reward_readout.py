@@ -1,13 +1,22 @@
-"""How the world model's reward head is read, for both kinds of head (`WorldModelConfig.reward_head`).
+"""How the world model's reward and termination heads are read (reward head: `WorldModelConfig.reward_head`).
 
 `two_hot` (Crafter): `reward_bins` logits, a categorical over buckets evenly spaced in symlog(reward)
 (`two_hot.TwoHot`); trained with two-hot soft targets, and an imagined reward is the distribution's mean.
 `sign` (Atari, rewards clipped to their sign): 3 logits for the classes sign(r) + 1 = 0, 1, 2; trained
 with a hard-label CE, and an imagined reward is a class sampled from the head minus 1, in {-1, 0, 1}.
 The `WorldModel` methods of the same names delegate here.
+
+Prior correction. Training weighs the CE `reward_event_weight` times at nonzero rewards and `end_event_weight`
+times at episode ends (class balance for rare events). The weighted optimum multiplies those classes' odds by
+the weight, so the heads over-predict: on held-out Crafter (session 6) the weighted reward head's rewards summed
+to 1.8x the real ones and its P(end) to 2x the real ends. Every readout here first subtracts log(weight) from the
+event classes' logits (the reward buckets other than the one at 0, the sign classes -1 and +1, the end class),
+which restores calibrated odds (there: 0.84x and 0.79x) and is a no-op for the paper's weights of 1.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 import torch.nn.functional as F
@@ -40,13 +49,38 @@ def reward_cross_entropy(
     return ce.reshape(rewards.shape)
 
 
+def calibrated_reward_logits(config: WorldModelConfig, logits: torch.Tensor) -> torch.Tensor:
+    """Reward logits (..., C) with the training's event weighting undone: log(reward_event_weight) subtracted
+    from every class but the zero-reward one (the middle bucket of the two-hot head, class 1 of the sign head)."""
+    logits = logits.float()
+    if config.reward_event_weight == 1.0:
+        return logits
+    classes = logits.shape[-1]
+    zero = 1  # sign class 0
+    if config.reward_head == "two_hot":  # the bucket nearest symlog(r) = 0
+        lo, hi = config.reward_range
+        zero = min(classes - 1, max(0, round(-lo / (hi - lo) * (classes - 1))))
+    shift = torch.full((classes,), math.log(config.reward_event_weight), device=logits.device)
+    shift[zero] = 0.0
+    return logits - shift
+
+
+def calibrated_end_logits(config: WorldModelConfig, logits: torch.Tensor) -> torch.Tensor:
+    """Termination logits (..., 2) with the training's `end_event_weight` undone (log of it off the end class)."""
+    logits = logits.float()
+    if config.end_event_weight == 1.0:
+        return logits
+    return logits - torch.tensor([0.0, math.log(config.end_event_weight)], device=logits.device)
+
+
 def expected_rewards(config: WorldModelConfig, two_hot: TwoHot, logits: torch.Tensor) -> torch.Tensor:
-    """The mean reward under the head, logits (..., C) -> (...): symexp of the two-hot mean (two_hot), or
-    E[class] - 1 (sign)."""
+    """The mean reward under the (calibrated) head, logits (..., C) -> (...): symexp of the two-hot mean
+    (two_hot), or E[class] - 1 (sign)."""
+    logits = calibrated_reward_logits(config, logits)
     if config.reward_head == "two_hot":
-        return two_hot.decode(logits.float())
+        return two_hot.decode(logits)
     values = torch.tensor(SIGN_VALUES, device=logits.device)  # (3,)
-    return (F.softmax(logits.float(), dim=-1) * values).sum(-1)
+    return (F.softmax(logits, dim=-1) * values).sum(-1)
 
 
 def imagined_rewards(
@@ -59,4 +93,10 @@ def imagined_rewards(
     sampled from the head (with `generator`) minus 1 (sign)."""
     if config.reward_head == "two_hot":
         return expected_rewards(config, two_hot, logits)
-    return sample_categorical(logits, generator).float() - 1.0
+    return sample_categorical(calibrated_reward_logits(config, logits), generator).float() - 1.0
+
+
+def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
+                          generator: torch.Generator | None = None) -> torch.Tensor:
+    """Terminations of imagined steps, logits (..., 2) -> (...) bool, sampled from the calibrated head."""
+    return sample_categorical(calibrated_end_logits(config, logits), generator).bool()

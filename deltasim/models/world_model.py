@@ -210,6 +210,10 @@ class WorldModel(nn.Module):
         """Rewards of imagined steps (the two-hot mean, or a sampled sign class - 1): (..., C) -> (...)."""
         return reward_readout.imagined_rewards(self.config, self.two_hot, logits, generator)
 
+    def imagined_terminations(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Terminations of imagined steps, sampled from the calibrated end head: (..., 2) -> (...) bool."""
+        return reward_readout.imagined_terminations(self.config, logits, generator)
+
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(
         self, batch_size: int, device: torch.device | str, dtype: torch.dtype = torch.float32
