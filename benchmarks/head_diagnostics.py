@@ -1,0 +1,131 @@
+"""The reward and termination heads with teacher forcing, on real frames and on the frames the dream would show.
+
+    .venv/bin/python benchmarks/head_diagnostics.py CKPT --store runs/store [--raw-readout] [--threads 2]
+        [--out benchmarks/results/head_diagnostics.json]
+
+Every held-out (test split) episode is cut into windows of up to 20 blocks (stride 10, each step scored once, with
+10 to 19 blocks of context); the world model reads the true Δ-tokens and, as I-token frames, either the real
+frames (`real`), the tokenizer's one-step reconstructions from the real previous frame (`one_step`), or its
+open-loop decodings of the true tokens from the window's first real frame (`open_loop`, the dream's decoder drift
+without world-model error). Reported per input: recall and precision of reward events (|mean reward| > 0.05 with
+the real sign, same step; positive split into +1 achievements and +0.1 health), of terminations (P(end) > 0.5),
+and calibration (predicted reward and P(end) summed over all steps against the real sums). `--raw-readout`
+reads the heads without undoing the training's event weighting (`reward_readout`), as the dream did before
+session 6. Separates what the heads know from what the open-loop dream's divergent futures cost
+(`rollout_fidelity.py`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from einops import rearrange
+
+from deltasim.checkpoint import load_checkpoint
+from deltasim.data.store import EpisodeStore
+from deltasim.models.build import build_components
+from deltasim.models.reward_readout import calibrated_end_logits
+from deltasim.training.token_cache import TokenCache
+
+RESULTS = Path(__file__).parent / "results"
+WINDOW = 20
+
+
+@torch.no_grad()
+def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.ndarray]:
+    """Per held-out step: real reward and end, the heads' mean reward and P(end) with `inputs` frames."""
+    wm, tokenizer = components.world_model.eval(), components.tokenizer.eval()
+    cache = TokenCache(tokenizer, store, "cpu")
+    out: dict[str, list] = {"reward": [], "end": [], "pred_reward": [], "pred_end": []}
+    for episode in store.ids("test"):
+        length = store.info(episode).length
+        data = store.read(episode, 0, length)
+        tokens = cache.episode_tokens(episode)  # (L-1, K)
+        frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0
+        actions = torch.from_numpy(data["actions"]).long()
+        for lo in range(0, length, WINDOW // 2):  # window [lo, lo + 20) scores [lo + 10, lo + 20); the first all
+            hi = min(length, lo + WINDOW)
+            n = hi - lo
+            ids = torch.zeros(1, n, tokens.shape[1], dtype=torch.long)
+            m = min(n - 1, tokens.shape[0] - lo)
+            ids[0, :m] = tokens[lo:lo + m]
+            seen = frames[lo:hi].clone()
+            if inputs != "real":
+                prev = seen[0:1]
+                for j in range(m):
+                    source = prev if inputs == "open_loop" else frames[lo + j:lo + j + 1]
+                    prev = tokenizer.decode_ids(source, actions[lo + j:lo + j + 1], ids[:, j], clamp=True)
+                    seen[j + 1] = prev[0]
+            heads = wm(seen[None], actions[None, lo:hi], ids)
+            scored = slice(0 if lo == 0 else WINDOW // 2, n)
+            out["pred_reward"].append(wm.expected_rewards(heads.logits_rewards)[0, scored].numpy())
+            ends = calibrated_end_logits(wm.config, heads.logits_ends).softmax(-1)[0, :, 1]
+            out["pred_end"].append(ends[scored].numpy())
+            out["reward"].append(data["rewards"][lo:hi][scored])
+            out["end"].append(data["terminated"][lo:hi][scored].astype(bool))
+            if hi == length:
+                break
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def figures(o: dict[str, np.ndarray]) -> dict[str, float]:
+    """Recall/precision of events and calibration sums from `head_outputs`."""
+    r, pr, e, pe = o["reward"], o["pred_reward"], o["end"], o["pred_end"]
+
+    def rp(real: np.ndarray, pred: np.ndarray) -> tuple[float, float, int]:
+        hits = int((real & pred).sum())
+        return hits / max(int(real.sum()), 1), hits / max(int(pred.sum()), 1), int(real.sum())
+
+    res: dict[str, float] = {"steps": float(len(r))}
+    for name, real, pred in (
+        ("positive", r > 0.05, pr > 0.05),
+        ("positive_achievement", r > 0.5, pr > 0.05),
+        ("positive_health", (r > 0.05) & (r < 0.5), pr > 0.05),
+        ("negative", r < -0.05, pr < -0.05),
+        ("termination", e, pe > 0.5),
+    ):
+        recall, precision, count = rp(real, pred)
+        res.update({f"{name}_real": float(count), f"{name}_recall": recall, f"{name}_precision": precision})
+    res.update({
+        "reward_sum_positive_predicted": float(pr[pr > 0].sum()), "reward_sum_positive_real": float(r[r > 0].sum()),
+        "reward_sum_negative_predicted": float(pr[pr < 0].sum()), "reward_sum_negative_real": float(r[r < 0].sum()),
+        "end_sum_predicted": float(pe.sum()), "end_sum_real": float(e.sum()),
+    })
+    return res
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpt", type=Path)
+    parser.add_argument("--store", type=Path, required=True)
+    parser.add_argument("--raw-readout", action="store_true")
+    parser.add_argument("--inputs", nargs="+", default=["real", "one_step", "open_loop"])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=RESULTS / "head_diagnostics.json")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    ckpt = load_checkpoint(args.ckpt)
+    if args.raw_readout:  # the readout undoes these weights; at 1 it reads the raw heads
+        ckpt.config.world_model.reward_event_weight = ckpt.config.world_model.end_event_weight = 1.0
+    components = build_components(ckpt.config)
+    ckpt.load_into("tokenizer", components.tokenizer)
+    ckpt.load_into("world_model", components.world_model)
+    store = EpisodeStore.open(args.store)
+    result = {"ckpt": str(args.ckpt), "store": str(args.store), "raw_readout": args.raw_readout,
+              "inputs": {name: figures(head_outputs(components, store, name)) for name in args.inputs}}
+    for name, f in result["inputs"].items():
+        print(name, json.dumps({k: round(v, 3) for k, v in f.items()}), flush=True)
+    existing = json.loads(args.out.read_text()) if args.out.exists() else {}
+    key = f"{args.ckpt}{' (raw readout)' if args.raw_readout else ''}"
+    existing[key] = result
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(existing, indent=1))
+    print(f"wrote {args.out} [{key}]")
+
+
+if __name__ == "__main__":
+    main()
