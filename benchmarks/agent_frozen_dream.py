@@ -94,6 +94,8 @@ def main() -> None:
                    "actor_critic": trainer.online}
         bank = {k: v for k, v in ckpt.tensors.items() if k.startswith("start_bank.")}
         provenance = {**ckpt.provenance, "actor_critic": {"updates": args.updates, "seed": args.seed,
+                                                          "init_from": None if args.init_from is None
+                                                          else str(args.init_from),
                                                           "train_s": round(train_s, 1), "store": str(args.store),
                                                           "frozen_world_model": str(args.ckpt)}}
         save_checkpoint(args.save, ckpt.config, modules, extra_tensors=bank, provenance=provenance)

@@ -8,10 +8,11 @@ The `WorldModel` methods of the same names delegate here.
 
 Prior correction. Training weighs the CE `reward_event_weight` times at nonzero rewards and `end_event_weight`
 times at episode ends (class balance for rare events). The weighted optimum multiplies those classes' odds by
-the weight, so the heads over-predict: on held-out Crafter (session 6) the weighted reward head's rewards summed
-to 1.8x the real ones and its P(end) to 2x the real ends. Every readout here first subtracts log(weight) from the
-event classes' logits (the reward buckets other than the one at 0, the sign classes -1 and +1, the end class),
-which restores calibrated odds (there: 0.84x and 0.79x) and is a no-op for the paper's weights of 1.
+the weight, so the heads over-predict: on held-out Crafter (session-6 world model, real frames,
+`benchmarks/head_diagnostics.py`) the raw heads' positive rewards summed to 1.3x the real ones, the negative
+ones to 1.5x and P(end) to 2.2x the deaths. Every readout here first subtracts log(weight) from the event
+classes' logits (the reward buckets other than the one at 0, the sign classes -1 and +1, the end class),
+which restores calibrated odds (there: 0.84x, 0.89x and 1.19x) and is a no-op for the paper's weights of 1.
 """
 
 from __future__ import annotations
