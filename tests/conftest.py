@@ -12,6 +12,14 @@ torch.set_num_threads(int(os.environ.get("DELTASIM_TEST_THREADS", "1")))
 import pytest  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def _keep_suite_threads():
+    """Commands run in-process (`cli.main`, the stages) pick their own thread count; restore the suite's."""
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(scope="session")
 def crafter_store(tmp_path_factory):
     """A small real Crafter store (random policy, short episodes) with train and test splits."""

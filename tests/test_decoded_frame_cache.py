@@ -27,7 +27,7 @@ def parts(crafter_store):
 
 def test_frames_are_chained_decodings_restarting_from_real_frames(parts) -> None:
     store, _, components, tokens = parts
-    cache = DecodedFrameCache(tokens, chain=4, chunk=3)  # a chunk of chains that does not divide the episode
+    cache = DecodedFrameCache(tokens, chain=4, chunk=1)  # one chain at a time: the same kernels as by hand below
     episode = store.ids("train")[0]
     length = store.info(episode).length
     frames = cache.episode_frames(episode)
@@ -43,6 +43,11 @@ def test_frames_are_chained_decodings_restarting_from_real_frames(parts) -> None
             assert torch.equal(frames[t], (prev[0] * 255.0).round().to(torch.uint8))
     assert not torch.equal(frames[5:8], real[5:8])  # an untrained decoder does not reproduce them
     assert cache.episode_frames(episode) is frames and len(cache) == 1  # decoded once
+    # chains decoded in batches (a chunk that does not divide the episode's chains) give the same frames up to
+    # float summation order, which may move a pixel of this untrained decoder by a few grey levels
+    batched = DecodedFrameCache(tokens, chain=4, chunk=3).episode_frames(episode)
+    assert torch.equal(batched[::4], real[::4])
+    assert float((batched.float() - frames.float()).abs().mean()) < 0.5
     with pytest.raises(ValueError, match="chain"):
         DecodedFrameCache(tokens, chain=0)
 

@@ -148,7 +148,9 @@ class WorldModelConfig:
     """Share of each training batch's segments whose I-token frames are the frozen tokenizer's open-loop
     decodings of the true tokens (`training.decoded_frame_cache`), the kind of frame the dream feeds back,
     instead of the real frames; 0 is the paper. Used by the world-model stage (which freezes the tokenizer);
-    the Dyna loop, whose tokenizer changes every epoch, trains on real frames."""
+    the Dyna loop, whose tokenizer changes every epoch, trains on real frames. The cache keeps one more uint8
+    copy of every training frame in RAM (12 KiB per 64x64 frame: 1.7 GB for 140 000) and costs one decoder pass
+    per frame, the first time its episode is sampled."""
     decoded_frames_chain: int = 16
     """Those decodings restart from the real frame every this many frames."""
 
