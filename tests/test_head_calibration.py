@@ -41,7 +41,7 @@ def test_reward_readout_at_the_weighted_optimum_is_the_true_mean(head: str) -> N
     assert calibrated == pytest.approx(truth, rel=0.1)
     raw = WorldModelConfig(reward_head=head)  # weight 1: no correction, the inflated odds show
     assert float(reward_readout.expected_rewards(raw, two_hot, logits)) > 2 * truth
-    assert torch.equal(reward_readout.calibrated_reward_logits(raw, logits), logits)  # a no-op at weight 1
+    assert torch.equal(reward_readout.calibrated_reward_logits(raw, two_hot, logits), logits)  # a no-op at weight 1
 
 
 def test_end_readout_at_the_weighted_optimum_is_the_true_probability() -> None:

@@ -50,18 +50,14 @@ def reward_cross_entropy(
     return ce.reshape(rewards.shape)
 
 
-def calibrated_reward_logits(config: WorldModelConfig, logits: torch.Tensor) -> torch.Tensor:
+def calibrated_reward_logits(config: WorldModelConfig, two_hot: TwoHot, logits: torch.Tensor) -> torch.Tensor:
     """Reward logits (..., C) with the training's event weighting undone: log(reward_event_weight) subtracted
-    from every class but the zero-reward one (the middle bucket of the two-hot head, class 1 of the sign head)."""
+    from every class but the zero-reward one (the two-hot bucket nearest 0, class 1 of the sign head)."""
     logits = logits.float()
     if config.reward_event_weight == 1.0:
         return logits
-    classes = logits.shape[-1]
-    zero = 1  # sign class 0
-    if config.reward_head == "two_hot":  # the bucket nearest symlog(r) = 0
-        lo, hi = config.reward_range
-        zero = min(classes - 1, max(0, round(-lo / (hi - lo) * (classes - 1))))
-    shift = torch.full((classes,), math.log(config.reward_event_weight), device=logits.device)
+    zero = int(two_hot.bins.abs().argmin()) if config.reward_head == "two_hot" else 1
+    shift = torch.full((logits.shape[-1],), math.log(config.reward_event_weight), device=logits.device)
     shift[zero] = 0.0
     return logits - shift
 
@@ -77,7 +73,7 @@ def calibrated_end_logits(config: WorldModelConfig, logits: torch.Tensor) -> tor
 def expected_rewards(config: WorldModelConfig, two_hot: TwoHot, logits: torch.Tensor) -> torch.Tensor:
     """The mean reward under the (calibrated) head, logits (..., C) -> (...): symexp of the two-hot mean
     (two_hot), or E[class] - 1 (sign)."""
-    logits = calibrated_reward_logits(config, logits)
+    logits = calibrated_reward_logits(config, two_hot, logits)
     if config.reward_head == "two_hot":
         return two_hot.decode(logits)
     values = torch.tensor(SIGN_VALUES, device=logits.device)  # (3,)
@@ -94,7 +90,7 @@ def imagined_rewards(
     sampled from the head (with `generator`) minus 1 (sign)."""
     if config.reward_head == "two_hot":
         return expected_rewards(config, two_hot, logits)
-    return sample_categorical(calibrated_reward_logits(config, logits), generator).float() - 1.0
+    return sample_categorical(calibrated_reward_logits(config, two_hot, logits), generator).float() - 1.0
 
 
 def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
