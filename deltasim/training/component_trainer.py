@@ -118,7 +118,7 @@ class WorldModelTrainer(ComponentTrainer):
         if self.decoded_frames is not None and fraction > 0 and self.module.training:
             rows = round(fraction * frames.shape[0])  # the sampler's rows are already in random order
             if rows > 0:
-                decoded = self.decoded_frames.batch_frames(batch)[:rows]  # (R, T, 3, 64, 64) uint8
+                decoded = self.decoded_frames.batch_frames(batch, rows)  # (R, T, 3, 64, 64) uint8
                 frames[:rows] = decoded.to(frames.device).float().div_(255.0)
         if self.token_cache is not None:
             tokens = self.token_cache.batch_tokens(batch)  # (B, T-1, K)

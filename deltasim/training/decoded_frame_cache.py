@@ -20,7 +20,7 @@ from einops import rearrange
 
 from deltasim.data.sampler import Batch
 from deltasim.data.store import EpisodeStore
-from deltasim.training.token_cache import TokenCache
+from deltasim.training.token_cache import TokenCache, gather_segments
 
 
 class DecodedFrameCache:
@@ -73,14 +73,9 @@ class DecodedFrameCache:
         self._frames[episode_id] = out
         return out
 
-    def batch_frames(self, batch: Batch) -> torch.Tensor:
-        """(B, T, 3, 64, 64) uint8 decoded frames of a sampled batch's segments; 0 on padding."""
+    def batch_frames(self, batch: Batch, rows: int | None = None) -> torch.Tensor:
+        """(R, T, 3, 64, 64) uint8 decoded frames of the first `rows` (default all B) segments of a sampled
+        batch; 0 on padding. Only those segments' episodes are decoded."""
         b, t = batch.actions.shape
-        out = torch.zeros(b, t, *batch.frames.shape[2:], dtype=torch.uint8)
-        for row, (episode, start) in enumerate(zip(batch.episode_ids.tolist(), batch.starts.tolist(),
-                                                   strict=True)):
-            frames = self.episode_frames(episode)
-            lo, hi = max(0, -start), min(t, frames.shape[0] - start)
-            if hi > lo:
-                out[row, lo:hi] = frames[start + lo:start + hi]
-        return out
+        out = torch.zeros(b if rows is None else rows, t, *batch.frames.shape[2:], dtype=torch.uint8)
+        return gather_segments(batch, self.episode_frames, out)

@@ -57,10 +57,18 @@ class TokenCache:
         """(B, T-1, K) tokens of a sampled batch's transitions; 0 where a transition touches padding."""
         b, t = batch.actions.shape
         out = torch.zeros(b, t - 1, self.tokenizer.tokens_per_frame, dtype=torch.long, device=self.device)
-        for row, (episode, start) in enumerate(zip(batch.episode_ids.tolist(), batch.starts.tolist(),
-                                                   strict=True)):
-            tokens = self.episode_tokens(episode)
-            lo, hi = max(0, -start), min(t - 1, tokens.shape[0] - start)  # positions with a real transition
-            if hi > lo:
-                out[row, lo:hi] = tokens[start + lo:start + hi]
-        return out
+        return gather_segments(batch, self.episode_tokens, out)
+
+
+def gather_segments(batch: Batch, episode_rows, out: torch.Tensor) -> torch.Tensor:
+    """Fill `out` (R, W, ...) with the rows of the first R segments of `batch`: segment r takes
+    `episode_rows(episode)[start + j]` at position j where that row exists (`batch.starts` may be negative with
+    left padding); other positions keep `out`'s values. Returns `out`."""
+    width = out.shape[1]
+    for row, (episode, start) in enumerate(zip(batch.episode_ids[:len(out)].tolist(),
+                                               batch.starts[:len(out)].tolist(), strict=True)):
+        rows = episode_rows(episode)
+        lo, hi = max(0, -start), min(width, rows.shape[0] - start)
+        if hi > lo:
+            out[row, lo:hi] = rows[start + lo:start + hi]
+    return out
