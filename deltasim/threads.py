@@ -54,8 +54,7 @@ def busy_cores(samples: int = 5, interval_s: float = 0.02) -> float:
 
 def default_threads() -> int:
     """The cores not busy with equal- or higher-priority work, at least 1."""
-    cores = available_cores()
-    return max(1, min(cores, cores - round(busy_cores())))
+    return max(1, available_cores() - round(busy_cores()))
 
 
 def apply_threads(threads: int | None, announce: bool = True) -> int:
