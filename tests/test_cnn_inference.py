@@ -99,3 +99,33 @@ def test_dream_restores_weights_of_models_it_does_not_own(tiny_ckpt):
     env.reset(seed=0)
     env.step(np.zeros(3, dtype=np.int64))
     assert all(_layouts(comps.tokenizer)) and all(_layouts(comps.world_model))
+
+
+def test_training_row_chunks_same_values_and_gradients(monkeypatch):
+    """With gradients on CPU a FrameEncoder runs in row chunks; outputs and every gradient equal one call."""
+    import deltasim.models.conv as conv
+
+    net, x = _encoder().train(), torch.rand(40, 3, 64, 64)
+    monkeypatch.setattr(conv, "CPU_CHUNK_BYTES", 8 * 64 * 64 * 4 * 16)  # 16 rows of a width-8 map
+    assert conv.cpu_row_chunk(x, net.channels) == 16
+    with torch.no_grad():
+        assert conv.cpu_row_chunk(x, net.channels) == 0  # inference callers chunk themselves
+
+    def run() -> tuple[torch.Tensor, list[torch.Tensor]]:
+        net.zero_grad()
+        out = net(x)
+        (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+        return out.detach(), [p.grad.clone() for p in net.parameters()]
+
+    calls = []
+    hook = net.net.register_forward_hook(lambda module, args, out: calls.append(args[0].shape[0]))
+    chunked, chunked_grads = run()
+    assert calls == [16, 16, 8]
+    monkeypatch.setattr(conv, "CPU_CHUNK_BYTES", 0)
+    calls.clear()
+    whole, whole_grads = run()
+    hook.remove()
+    assert calls == [40]
+    assert torch.allclose(chunked, whole, atol=1e-5)
+    for a, b in zip(chunked_grads, whole_grads, strict=True):
+        assert (a - b).norm() <= 1e-4 * b.norm()  # summation order differs: float rounding only

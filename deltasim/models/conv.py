@@ -57,8 +57,28 @@ class Upsample(nn.Module):
         return self.conv(nn.functional.interpolate(x, scale_factor=2.0, mode="nearest"))
 
 
+CPU_CHUNK_BYTES = 4 * 2**20
+"""Training on CPU, `FrameEncoder.forward` runs a batch in row chunks whose first feature map holds about this
+many bytes (32 frames of a width-8 CNN, 16 of width 16): the activations of a chunk stay in cache, and the
+`cpu` preset's world-model I-token CNN (168 frames, width 8) runs forward + backward ~1.4x faster than in
+one call (`benchmarks/training_speed.py`). 0 turns chunking off. Rows are independent (GroupNorm is per
+sample), so the result is the same up to float rounding."""
+
+
+def cpu_row_chunk(x: torch.Tensor, channels: int) -> int:
+    """Rows per chunk for a grad-enabled CPU forward of `x` through a CNN `channels` wide; 0: one call."""
+    if not CPU_CHUNK_BYTES or x.device.type != "cpu" or not torch.is_grad_enabled():
+        return 0
+    per_row = channels * x.shape[-2] * x.shape[-1] * x.element_size()
+    return max(1, CPU_CHUNK_BYTES // per_row)
+
+
 class FrameEncoder(nn.Module):
-    """(N, in_channels, 64, 64) -> (N, latent_dim, 8, 8) with the default config."""
+    """(N, in_channels, 64, 64) -> (N, latent_dim, 8, 8) with the default config.
+
+    With gradients on CPU the batch runs in row chunks (`CPU_CHUNK_BYTES`); inference callers chunk
+    themselves (`cnn_inference.in_row_chunks`).
+    """
 
     def __init__(self, in_channels: int, latent_dim: int, config: ConvNetConfig) -> None:
         super().__init__()
@@ -79,9 +99,13 @@ class FrameEncoder(nn.Module):
                 layers.append(Downsample(width))
         layers += [nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, latent_dim, 3, padding=1)]
         self.net = NormSiLUSequential(*layers)
+        self.channels = c
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x)
+        chunk = cpu_row_chunk(x, self.channels)
+        if not chunk or x.shape[0] <= chunk:
+            return self.net(x)
+        return torch.cat([self.net(part) for part in x.split(chunk)])
 
     def pyramid(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """(latent map, [feature map at the end of each stage]): stage i's map is at 64 / 2**(downsamples
