@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from deltasim.checkpoint import load_checkpoint
-from deltasim.eval.crafter_score import summarize
+from deltasim.eval.crafter_score import score_interval, summarize
 from deltasim.eval.real_eval import evaluate_policy
 from deltasim.training.agents import native_agent_from_checkpoint
 
@@ -28,8 +28,9 @@ RESULTS = Path(__file__).parent / "results"
 
 
 def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
-    """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score, return, and the
-    score of each consecutive block of 16 episodes (in finish order)."""
+    """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score with a 95%
+    episode-bootstrap interval, return, per-achievement success rates, and the score of each consecutive block
+    of 16 episodes (in finish order)."""
     start = time.perf_counter()
     with torch.no_grad():
         result = evaluate_policy(policy, env_id, envs, episodes, seed=seed)
@@ -41,6 +42,8 @@ def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
     return {
         "episodes": episodes,
         "crafter_score": result.summary.crafter_score_percent,
+        "crafter_score_ci95": list(score_interval(result.achievements)),
+        "success_rates_percent": result.summary.success_rates_percent,
         "mean_return": result.summary.mean_return,
         "std_return": result.summary.std_return,
         "block16_scores": blocks,

@@ -74,6 +74,11 @@ def markdown(result: dict) -> str:
                      f"{r[f'{sign}_precision']:.2f} | {h1} |")
     lines.append(f"| termination (within one step) | {e['real']:.0f} | {e['imagined']:.0f} | {e['hits']:.0f} | "
                  f"{e['recall']:.2f} | {e['precision']:.2f} | – |")
+    if "achievement_real" in r:
+        lines.append(f"| achievement unlock (r > 0.5, same step) | {r['achievement_real']:.0f} | "
+                     f"{r['achievement_imagined']:.0f} | – | {r['achievement_recall']:.2f} | – | – |")
+        lines += ["", f"Summed reward per {horizons[-1]}-step segment under the real actions: real "
+                  f"{r['return_real']:.3f}, imagined {r['return_imagined']:.3f}."]
     lines += [
         "",
         f"Tokenizer on held-out transitions: L2 {tok['l2']:.5f} with the true tokens, {tok['l2_shuffled_tokens']:.5f} "

@@ -7,7 +7,7 @@ from pathlib import Path
 import crafter.constants
 import pytest
 
-from deltasim.eval.crafter_score import ACHIEVEMENTS, crafter_score, summarize
+from deltasim.eval.crafter_score import ACHIEVEMENTS, crafter_score, score_interval, summarize
 
 BASELINE = Path(__file__).resolve().parents[1] / "benchmarks" / "baselines" / "crafter_random_1000.json"
 
@@ -63,3 +63,22 @@ def test_summary_counts_unlocks_not_counts():
     assert summary.success_rates_percent["wake_up"] == pytest.approx(50.0)
     with pytest.raises(ValueError, match="unknown"):
         summarize([1.0], [1], [{"fly": 1}])
+
+
+def test_score_interval_on_a_case_with_a_known_answer():
+    # One achievement unlocked in half of 400 episodes: the bootstrap rate is Binomial(400, 0.5) / 400, whose
+    # 2.5% / 97.5% quantiles are 50 -/+ 1.96 * 2.5 percent, so the score interval is f(45.1)..f(54.9).
+    def f(percent: float) -> float:
+        return math.exp(math.log1p(percent) / 22) - 1
+
+    episodes = [{"wake_up": int(i % 2 == 0)} for i in range(400)]
+    low, high = score_interval(episodes, rounds=4000, seed=1)
+    assert f(45.1 - 0.8) < low < f(45.1 + 0.8) and f(54.9 - 0.8) < high < f(54.9 + 0.8)
+    assert low < summarize([0.0] * 400, [1] * 400, episodes).crafter_score_percent < high
+    same = [{"collect_wood": 1, "place_table": 2}] * 50  # no episode-to-episode variation: no width
+    assert score_interval(same)[0] == pytest.approx(score_interval(same)[1])
+    quarter_data = episodes[:100]  # a quarter of the episodes: about twice as wide
+    ratio = (lambda lo, hi: hi - lo)(*score_interval(quarter_data, rounds=4000)) / (high - low)
+    assert 1.6 < ratio < 2.4
+    with pytest.raises(ValueError, match="zero episodes"):
+        score_interval([])

@@ -33,6 +33,10 @@ def test_reward_detection_by_sign() -> None:
     assert out["recall"] == pytest.approx(1 / 3) and out["precision"] == pytest.approx(1 / 4)
     assert out["positive_real_h1"] == 1 and out["positive_recall_h1"] == 1.0  # row 0's +1 at step 0 is found
     assert out["negative_real_h1"] == 0 and np.isnan(out["negative_recall_h1"])
+    # unlocks: real +1 at (0, 0) and (1, 1); imagined above 0.5 only at (0, 0)
+    assert out["achievement_real"] == 2 and out["achievement_imagined"] == 1 and out["achievement_recall"] == 0.5
+    assert out["return_real"] == pytest.approx((0.9 + 1.0) / 2)
+    assert out["return_imagined"] == pytest.approx((0.8 + 0.3 - 0.2 + 0.02 - 0.5) / 2)
     valid[0, 0] = False  # an invalid step counts for nothing
     assert reward_detection(dream, real, valid)["positive_real"] == 1
 

@@ -120,3 +120,24 @@ def summarize(
         success_rates_percent={a: float(r) for a, r in zip(ACHIEVEMENTS, rates, strict=True)},
         crafter_score_percent=crafter_score(rates),
     )
+
+
+def score_interval(
+    achievements: Sequence[Mapping[str, int]], rounds: int = 2000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile-bootstrap interval (percent) of the Crafter score over episodes resampled with replacement.
+
+    The score is a nonlinear function of per-achievement rates, so episodes (not achievements) are the
+    resampled unit: each round draws len(achievements) episodes and recomputes every success rate.
+    """
+    if len(achievements) == 0:
+        raise ValueError("cannot bootstrap zero episodes")
+    if rounds < 1 or not 0.0 < level < 1.0:
+        raise ValueError(f"score_interval: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+    unlocked = np.array([[ach.get(a, 0) > 0 for a in ACHIEVEMENTS] for ach in achievements], dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(unlocked), size=(rounds, len(unlocked)))  # (R, n)
+    rates = 100.0 * unlocked[picks].mean(axis=1)  # (R, 22)
+    scores = np.exp(np.log1p(rates).mean(axis=1)) - 1.0
+    tail = 100.0 * (1.0 - level) / 2.0
+    return float(np.percentile(scores, tail)), float(np.percentile(scores, 100.0 - tail))

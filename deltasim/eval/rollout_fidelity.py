@@ -25,6 +25,8 @@ from deltasim.dream.starts import StartBank, StartContexts
 
 REWARD_EVENT = 0.05
 """|reward| above this is a reward event (Crafter's smallest real reward is a 0.1 health change)."""
+ACHIEVEMENT_EVENT = 0.5
+"""A reward above this is an achievement unlock (+1 in Crafter, with or without a 0.1 health change)."""
 HORIZONS = (1, 2, 5, 10, 15)
 """Horizons reported by default."""
 
@@ -144,8 +146,16 @@ def _ratio(num: int, den: int) -> float:
 
 def reward_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) -> dict[str, float]:
     """Precision/recall of imagined reward events against real ones (same step, same sign), (S, H) arrays;
-    `*_recall_h1`: the recall at the first step alone, whose context is all real (the head's own quality)."""
+    `*_recall_h1`: the recall at the first step alone, whose context is all real (the head's own quality);
+    `achievement_*`: rewards above `ACHIEVEMENT_EVENT` alone (real vs imagined counts: are unlocks paid as
+    often as the real game pays them under these actions?); `return_real` / `return_imagined`: the summed
+    reward per segment, averaged (what an agent would be paid for these actions)."""
     out: dict[str, float] = {}
+    real_ach, dream_ach = (real > ACHIEVEMENT_EVENT) & valid, (imagined > ACHIEVEMENT_EVENT) & valid
+    out["achievement_real"], out["achievement_imagined"] = float(real_ach.sum()), float(dream_ach.sum())
+    out["achievement_recall"] = _ratio(int((real_ach & dream_ach).sum()), int(real_ach.sum()))
+    out["return_real"] = float((real * valid).sum(axis=1).mean()) if len(real) else float("nan")
+    out["return_imagined"] = float((imagined * valid).sum(axis=1).mean()) if len(real) else float("nan")
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
         real_ev = (np.sign(real) == sign) & (np.abs(real) > REWARD_EVENT) & valid
         dream_ev = (np.sign(imagined) == sign) & (np.abs(imagined) > REWARD_EVENT) & valid

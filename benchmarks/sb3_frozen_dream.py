@@ -1,0 +1,99 @@
+"""Train an SB3 agent (PPO by default) in a checkpoint's frozen dream, then score it in real Crafter.
+
+    .venv/bin/python benchmarks/sb3_frozen_dream.py --steps 100000 [--algo PPO] [--ckpt checkpoints/crafter-cpu.safetensors]
+        [--store runs/store] [--curve-every 20000] --out benchmarks/results/sb3_frozen_dream.json
+
+The SB3 counterpart of `agent_frozen_dream.py`, on the same protocol: the world model never changes, dream
+episodes start from real contexts of `--store` (train split) and are cut after the preset's
+`dyna.sb3_dream_horizon` imagined steps, the agent is `deltasim.training.sb3_agent.SB3Agent` (what
+`train_agent.py --agent sb3:PPO` trains, `CnnPolicy`, the preset's PPO sizes), and the trained policy (sampled
+actions) is scored by `agent_eval.score` on `--episodes` real episodes of the same fixed test worlds (eval seed
+1234) as the native agent. `--curve-every N` also scores it on `--curve-episodes` real episodes (eval seed 4321)
+every N imagined steps; `--curve-png` plots that curve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+from agent_eval import score
+from line_plot import line_plot
+
+import deltasim
+from deltasim.checkpoint import load_checkpoint
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.registration import load_components
+from deltasim.dream.starts import StoreStarts
+from deltasim.training.sb3_agent import SB3Agent
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="PPO", help="stable_baselines3 algorithm name")
+    parser.add_argument("--steps", type=int, default=100_000, help="imagined timesteps (all dream envs)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=int, default=96)
+    parser.add_argument("--ckpt", type=Path, default=ROOT / "checkpoints" / "crafter-cpu.safetensors")
+    parser.add_argument("--store", type=Path, default=ROOT / "runs" / "store")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--curve-every", type=int, default=0, help="imagined steps between real-score points")
+    parser.add_argument("--curve-episodes", type=int, default=16)
+    parser.add_argument("--curve-png", type=Path, default=None)
+    args = parser.parse_args()
+    if args.steps < 1 or args.episodes < 1 or args.curve_every < 0:
+        parser.error("--steps and --episodes must be >= 1, --curve-every >= 0")
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    ckpt = load_checkpoint(args.ckpt)
+    components = load_components(ckpt, "cpu")
+    config = ckpt.config
+    sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
+    agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model,
+                     StoreStarts(sampler, config.actor_critic.burn_in), "cpu", seed=args.seed)
+    chunk = args.curve_every or args.steps
+    curve, train_s, imagined = [], 0.0, None
+
+    def point() -> None:
+        real = score(agent.policy(8), "crafter", args.curve_episodes, envs=8, seed=4321)
+        curve.append({"imagined_steps": agent.steps, "crafter_score": real["crafter_score"],
+                      "mean_return": real["mean_return"], "imagined_return": imagined, "train_s": round(train_s, 1)})
+        print(json.dumps(curve[-1]), flush=True)
+
+    if args.curve_every:
+        point()
+    while agent.steps < args.steps:
+        agent.steps_per_epoch = min(chunk, args.steps - agent.steps)
+        start = time.perf_counter()
+        imagined = agent.train_in_dream(update_counts=False).get("imagined_return")
+        train_s += time.perf_counter() - start
+        if args.curve_every:
+            point()
+    result = {
+        "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
+        "ckpt": str(args.ckpt), "store": str(args.store), "dream_horizon": config.dyna.sb3_dream_horizon,
+        "num_envs": config.dyna.sb3_num_envs, "curve": curve,
+        **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
+        "deltasim": deltasim.__file__,
+    }
+    print(json.dumps(result), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    if curve and args.curve_png is not None:
+        xs = [c["imagined_steps"] for c in curve]
+        line_plot(args.curve_png, {f"real Crafter score % ({args.curve_episodes} episodes)":
+                                   (xs, [c["crafter_score"] for c in curve]),
+                                   "real return": (xs, [c["mean_return"] for c in curve])},
+                  title=f"SB3 {args.algo} in the frozen dream of {args.ckpt.name}", xlabel="imagined steps",
+                  ylabel="score % / return", hlines={"uniform random: 1.50%": 1.50})
+
+
+if __name__ == "__main__":
+    main()
