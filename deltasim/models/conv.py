@@ -59,9 +59,9 @@ class Upsample(nn.Module):
 
 CPU_CHUNK_BYTES = 4 * 2**20
 """Training on CPU, `FrameEncoder.forward` runs a batch in row chunks whose first feature map holds about this
-many bytes (32 frames of a width-8 CNN, 16 of width 16): the activations of a chunk stay in cache, and the
-`cpu` preset's world-model I-token CNN (168 frames, width 8) runs forward + backward ~1.4x faster than in
-one call (`benchmarks/training_speed.py`). 0 turns chunking off. Rows are independent (GroupNorm is per
+many bytes (32 frames of a width-8 CNN, 16 of width 16): the activations of a chunk stay in cache. The `cpu`
+preset's I-token CNN (168 frames, width 8) then runs forward + backward ~1.3x faster and its world-model update
+~1.2x (`benchmarks/cnn_chunk_ab.py`). 0 turns chunking off. Rows are independent (GroupNorm is per
 sample), so the result is the same up to float rounding."""
 
 
