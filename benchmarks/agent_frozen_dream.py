@@ -22,7 +22,7 @@ from pathlib import Path
 
 import torch
 from agent_eval import score
-from line_plot import line_plot
+from line_plot import real_score_curve
 from tqdm import tqdm
 
 import deltasim
@@ -114,13 +114,7 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
     if curve and args.curve_png is not None:
-        xs = [c["updates"] for c in curve]
-        line_plot(args.curve_png, {f"real Crafter score % ({args.curve_episodes} episodes)":
-                                   (xs, [c["crafter_score"] for c in curve]),
-                                   "real return": (xs, [c["mean_return"] for c in curve])},
-                  title=f"actor-critic in the frozen dream of {args.ckpt.name}", xlabel="actor-critic updates",
-                  ylabel="score % / return", hlines={"uniform random: 1.50%": 1.50})
-
+        real_score_curve(args.curve_png, curve, "updates", args.curve_episodes, f"actor-critic in the frozen dream of {args.ckpt.name}", "actor-critic updates")
 
 if __name__ == "__main__":
     main()

@@ -58,3 +58,12 @@ def line_plot(path: Path, series: dict[str, tuple[list[float], list[float]]], ti
     path.parent.mkdir(parents=True, exist_ok=True)
     image.save(path)
     return path
+
+
+def real_score_curve(path: Path, curve: list[dict], x_key: str, episodes: int, title: str, xlabel: str) -> None:
+    """A frozen-dream benchmark's learning curve: real Crafter score and return of `curve` rows against `x_key`,
+    with the uniform-random score as a reference line."""
+    xs = [c[x_key] for c in curve]
+    line_plot(path, {f"real Crafter score % ({episodes} episodes)": (xs, [c["crafter_score"] for c in curve]),
+                     "real return": (xs, [c["mean_return"] for c in curve])},
+              title=title, xlabel=xlabel, ylabel="score % / return", hlines={"uniform random: 1.50%": 1.50})

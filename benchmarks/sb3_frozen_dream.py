@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 from agent_eval import score
-from line_plot import line_plot
+from line_plot import real_score_curve
 
 import deltasim
 from deltasim.checkpoint import load_checkpoint
@@ -87,13 +87,7 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
     if curve and args.curve_png is not None:
-        xs = [c["imagined_steps"] for c in curve]
-        line_plot(args.curve_png, {f"real Crafter score % ({args.curve_episodes} episodes)":
-                                   (xs, [c["crafter_score"] for c in curve]),
-                                   "real return": (xs, [c["mean_return"] for c in curve])},
-                  title=f"SB3 {args.algo} in the frozen dream of {args.ckpt.name}", xlabel="imagined steps",
-                  ylabel="score % / return", hlines={"uniform random: 1.50%": 1.50})
-
+        real_score_curve(args.curve_png, curve, "imagined_steps", args.curve_episodes, f"SB3 {args.algo} in the frozen dream of {args.ckpt.name}", "imagined steps")
 
 if __name__ == "__main__":
     main()

@@ -94,6 +94,11 @@ class CrafterSummary:
         return "\n".join(lines)
 
 
+def _unlocked(achievements: Sequence[Mapping[str, int]]) -> np.ndarray:
+    """(n, 22) bool: whether each episode unlocked each achievement at least once."""
+    return np.array([[ach.get(a, 0) > 0 for a in ACHIEVEMENTS] for ach in achievements])
+
+
 def summarize(
     returns: Sequence[float], lengths: Sequence[int], achievements: Sequence[Mapping[str, int]]
 ) -> CrafterSummary:
@@ -108,7 +113,7 @@ def summarize(
     unknown = {k for ach in achievements for k in ach} - set(ACHIEVEMENTS)
     if unknown:
         raise ValueError(f"unknown achievements {sorted(unknown)}")
-    unlocked = np.array([[ach.get(a, 0) > 0 for a in ACHIEVEMENTS] for ach in achievements])  # (n, 22)
+    unlocked = _unlocked(achievements)  # (n, 22)
     rates = 100.0 * unlocked.mean(axis=0)
     returns_arr, lengths_arr = np.asarray(returns, np.float64), np.asarray(lengths, np.float64)
     return CrafterSummary(
@@ -134,7 +139,7 @@ def score_interval(
         raise ValueError("cannot bootstrap zero episodes")
     if rounds < 1 or not 0.0 < level < 1.0:
         raise ValueError(f"score_interval: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
-    unlocked = np.array([[ach.get(a, 0) > 0 for a in ACHIEVEMENTS] for ach in achievements], dtype=np.float64)
+    unlocked = _unlocked(achievements).astype(np.float64)  # (n, 22)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(unlocked), size=(rounds, len(unlocked)))  # (R, n)
     rates = 100.0 * unlocked[picks].mean(axis=1)  # (R, 22)

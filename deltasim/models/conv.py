@@ -13,6 +13,7 @@ import torch
 from torch import nn
 
 from deltasim.config import ConvNetConfig
+from deltasim.models.cnn_inference import in_row_chunks
 from deltasim.models.fused_norm import NormSiLUSequential
 
 
@@ -102,10 +103,7 @@ class FrameEncoder(nn.Module):
         self.channels = c
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        chunk = cpu_row_chunk(x, self.channels)
-        if not chunk or x.shape[0] <= chunk:
-            return self.net(x)
-        return torch.cat([self.net(part) for part in x.split(chunk)])
+        return in_row_chunks(self.net, cpu_row_chunk(x, self.channels), x)
 
     def pyramid(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """(latent map, [feature map at the end of each stage]): stage i's map is at 64 / 2**(downsamples
