@@ -150,6 +150,10 @@ class NativeAgent:
     def modules(self) -> dict[str, nn.Module]:
         return {"actor_critic": self.trainer.online}
 
+    def weights_loaded(self) -> None:
+        """Call after loading weights into `modules()`: the target network restarts as a copy of them."""
+        self.trainer.target.load_state_dict(self.trainer.online.state_dict())
+
     def state_modules(self) -> dict[str, nn.Module]:
         return {"actor_critic": self.trainer.online, "actor_critic_target": self.trainer.target}
 

@@ -33,10 +33,13 @@ from deltasim.threads import apply_threads
 from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
+from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.optim import resolve_device
 from deltasim.training.run_config import TrainAgentConfig, resolve_run
 from deltasim.training.run_state import PHASES, RunProgress, RunState
 from deltasim.training.state import rng_state, set_rng_state
+from deltasim.training.token_cache import TokenCache
+from deltasim.training.warm_start import load_weights, seed_store, seeded_frames
 
 
 class DynaLoop:
@@ -60,6 +63,12 @@ class DynaLoop:
             self.run_dir / "store", env_id=cfg.env_id, exist_ok=True, num_actions=cfg.world_model.num_actions
         )
         self.store.require_intact()  # a resumed run: never train on flipped bytes
+        if opts.init_store is not None:  # once; a copy cut short by a kill is redone
+            copied = seed_store(self.store, opts.init_store, "train", progress=opts.progress)
+            if copied:
+                print(f"seeded {self.store.root} with {copied} episodes of {opts.init_store}")
+        self.warm = opts.init_from is not None
+        """Warm-started: epoch 1 is a regular epoch (agent's policy, per-epoch budgets, counts updated)."""
         self.components = build_components(cfg).to(self.device)
         bf16 = cfg.autocast_bf16
         self.tok_trainer = TokenizerTrainer(self.components.tokenizer, cfg.tokenizer_optim, self.device, bf16)
@@ -79,11 +88,16 @@ class DynaLoop:
             self.run_dir / "tensorboard" / "sb3",
         )
         self.agent.progress = opts.progress
+        if self.warm and not resuming:
+            loaded = load_weights(opts.init_from, {**self.components.modules(), **self.agent.modules()}, cfg)
+            if "actor_critic" in loaded:
+                self.agent.weights_loaded()
+            print(f"warm start: loaded {', '.join(loaded)} from {opts.init_from}")
         self.env_kwargs = split_env_kwargs(self.config.env_id, "train", dyna.env_length)
         self.test_env_kwargs = split_env_kwargs(self.config.env_id, "test", dyna.env_length)
         self.state = RunState(self.run_dir)
         self.progress = RunProgress()
-        self.frames_at_state = 0
+        self.frames_at_state = seeded_frames(self.store)  # train frames before this run's first collect
         if resuming and self.state.exists():
             self._load_state()
         self.progress.restarts += int(resuming)
@@ -153,6 +167,15 @@ class DynaLoop:
             self._save_state()
             self.writer.flush()
 
+    def _from_scratch(self, epoch: int) -> bool:
+        """Epoch 1 of a run not warm-started: random actions, first-epoch budgets, sampling counts untouched."""
+        return epoch == 1 and not self.warm
+
+    def _tokenizer_frozen(self) -> bool:
+        """No tokenizer update after this epoch's tokenizer phase: the tokens and decodings of an episode can be
+        computed once (`TokenCache`, `DecodedFrameCache`, filled lazily as episodes are sampled)."""
+        return self.config.tokenizer_optim.steps_per_epoch == 0
+
     def _seed(self, *keys: int) -> int:
         return int(
             np.random.SeedSequence([self.options.seed, self.progress.restarts, *keys]).generate_state(1)[0]
@@ -162,7 +185,8 @@ class DynaLoop:
         dyna = self.config.dyna
         if dyna.collect_until_epoch is not None and epoch > dyna.collect_until_epoch:
             return
-        target = dyna.collect_steps_first_epoch if epoch == 1 else dyna.collect_steps_per_epoch
+        first = self._from_scratch(epoch)
+        target = dyna.collect_steps_first_epoch if first else dyna.collect_steps_per_epoch
         collected = self.store.num_frames("train") - self.frames_at_state  # > 0 after a kill mid-collect
         remaining = target - collected
         if remaining <= 0:
@@ -178,7 +202,7 @@ class DynaLoop:
             )
             self.collector = Collector(env, self.store, "train", flush_every=dyna.flush_every)
         n, num_actions = dyna.num_train_envs, self.config.actor_critic.num_actions
-        if epoch == 1:
+        if first:
             policy = RandomPolicy(num_actions, seed=self._seed(1, epoch))
         else:
             acting = self.agent.policy(n, seed=self._seed(2, epoch))
@@ -194,10 +218,11 @@ class DynaLoop:
         if epoch < start_epoch:
             return
         optim = trainer.config
-        steps = optim.steps_first_epoch if epoch == 1 else optim.steps_per_epoch
+        first = self._from_scratch(epoch)
+        steps = optim.steps_first_epoch if first else optim.steps_per_epoch
         results = []
         for _ in tqdm(range(steps), desc=f"epoch {epoch} {name}", disable=not self.options.progress):
-            batch = self.sampler.sample(name, optim.batch_size, optim.seq_len, update_counts=epoch > 1)
+            batch = self.sampler.sample(name, optim.batch_size, optim.seq_len, update_counts=not first)
             results.append(trainer.train_step(batch))
         run_report.log_scalars(self.writer, f"train/{name}", mean_metrics(results), epoch)
 
@@ -205,20 +230,28 @@ class DynaLoop:
         self._train_component(epoch, "tokenizer", self.tok_trainer, self.config.dyna.tokenizer_start_epoch)
 
     def _world_model(self, epoch: int) -> None:
+        if self._tokenizer_frozen() and self.wm_trainer.token_cache is None:
+            self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
+            if self.config.world_model.decoded_frames_fraction > 0:
+                chain = self.config.world_model.decoded_frames_chain
+                self.wm_trainer.decoded_frames = DecodedFrameCache(self.wm_trainer.token_cache, chain=chain)
         self._train_component(epoch, "world_model", self.wm_trainer, self.config.dyna.world_model_start_epoch)
 
     def _agent(self, epoch: int) -> None:
         if epoch < self.config.dyna.agent_start_epoch:
             return
-        metrics = self.agent.train_in_dream(update_counts=epoch > 1)
+        metrics = self.agent.train_in_dream(update_counts=not self._from_scratch(epoch))
         run_report.log_scalars(self.writer, "train/agent", metrics, epoch)
         if "imagined_return" in metrics:
             self.writer.add_scalar("return/imagined", metrics["imagined_return"], epoch)
             self.progress.epoch_metrics["imagined_return"] = metrics["imagined_return"]
-        if "imagined_reward_per_step" in metrics:
-            self.writer.add_scalar(
-                "return/imagined_reward_per_step", metrics["imagined_reward_per_step"], epoch
-            )
+        imagined, real = metrics.get("imagined_reward_per_step"), self.progress.epoch_metrics.get(
+            "collect_reward_per_step"
+        )
+        if imagined is not None:
+            self.writer.add_scalar("return/imagined_reward_per_step", imagined, epoch)
+        if imagined is not None and real:  # > 1: the dream over-pays what the policy earns in the real game
+            self.writer.add_scalar("return/imagined_over_real_reward_per_step", imagined / real, epoch)
 
     def _eval(self, epoch: int) -> None:
         dyna = self.config.dyna

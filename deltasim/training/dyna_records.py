@@ -51,15 +51,16 @@ def log_collect(
     writer: SummaryWriter, report: CollectionReport, frames_total: int, step: int
 ) -> dict[str, float]:
     """Log one collect call (`collect/*`, `return/real_collect*`); returns its headline numbers for
-    `RunProgress.epoch_metrics`: `collect_return`, and for Atari `collect_game_score` and `collect_hns`
+    `RunProgress.epoch_metrics`: `collect_return` and `collect_reward_per_step`, and for Atari `collect_game_score` and `collect_hns`
     when a game ended."""
     stats = collect_stats(report, frames_total)
     headline = {}
     if "return_mean" in stats:
         mean_return = stats["return_mean"]
         writer.add_scalar("return/real_collect", mean_return, step)
-        writer.add_scalar("return/real_collect_reward_per_step", mean_return / stats["length_mean"], step)
-        headline["collect_return"] = mean_return
+        per_step = mean_return / stats["length_mean"]
+        writer.add_scalar("return/real_collect_reward_per_step", per_step, step)
+        headline.update(collect_return=mean_return, collect_reward_per_step=per_step)
     if "game_score_mean" in stats:
         headline["collect_game_score"] = stats["game_score_mean"]
         headline["collect_hns"] = stats["human_normalized_score"]

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from deltasim.checkpoint import load_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
+from deltasim.data import store_marker
 from deltasim.envs import make_real_env
 from deltasim.training.optim import resolve_device
 
@@ -59,6 +61,17 @@ class TrainAgentConfig:
     """Budget override: world-model updates in each later epoch (preset cpu: 100)."""
     agent_updates: int | None = None
     """Budget override: actor-critic updates in the dream per epoch (preset cpu: 30)."""
+    eval_every: int | None = None
+    """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
+    eval_episodes: int | None = None
+    """Budget override: real test episodes per evaluation (preset cpu: 8)."""
+    init_from: Path | None = None
+    """Warm start from this checkpoint: its model config (instead of a preset) and its tokenizer, world-model
+    and (native agent) actor-critic weights. Every epoch, the first included, then collects with the agent and
+    uses the per-epoch budgets (the first-epoch ones are for a run from scratch)."""
+    init_store: Path | None = None
+    """Copy the complete train episodes of this episode store into the run's store before epoch 1 (e.g. the
+    data the --init-from checkpoint was trained on)."""
 
 
 BUDGET_FIELDS = {  # option -> (config section, field)
@@ -69,6 +82,8 @@ BUDGET_FIELDS = {  # option -> (config section, field)
     "world_model_steps_first_epoch": ("world_model_optim", "steps_first_epoch"),
     "world_model_steps": ("world_model_optim", "steps_per_epoch"),
     "agent_updates": ("actor_critic", "steps_per_epoch"),
+    "eval_every": ("dyna", "eval_every"),
+    "eval_episodes": ("dyna", "eval_episodes"),
 }
 """The budget options of `TrainAgentConfig` and the config fields they set (fresh runs and resumes alike)."""
 
@@ -79,8 +94,9 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
         value = getattr(options, name)
         if value is None:
             continue
-        if value < 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+        least = 1 if name in ("eval_every", "eval_episodes") else 0
+        if value < least:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
         setattr(getattr(config, section), field_name, value)
 
 
@@ -136,6 +152,14 @@ def resolve_run(
     if (run_dir / "config.json").exists():
         raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
     device = resolve_device(options.device)
+    if options.init_from is not None:
+        if options.preset is not None or config is not None:
+            raise ValueError("--init-from takes the model config from the checkpoint: drop --preset")
+        config = load_checkpoint(options.init_from).config
+        if config.env_id != options.env:
+            raise ValueError(f"--init-from {options.init_from}: a {config.env_id!r} checkpoint, not {options.env!r}")
+    if options.init_store is not None and not (options.init_store / store_marker.MARKER).is_file():
+        raise ValueError(f"--init-store {options.init_store}: not an episode store (no {store_marker.MARKER})")
     if config is None:
         config = make_config(
             options.preset or ("paper" if device.type == "cuda" else "cpu"), env_id=options.env

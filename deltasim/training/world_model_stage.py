@@ -17,7 +17,7 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from deltasim.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from deltasim.checkpoint import save_checkpoint
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
@@ -42,6 +42,7 @@ from deltasim.training.evaluation import (
 from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
 from deltasim.training.token_cache import TokenCache
+from deltasim.training.warm_start import load_weights
 from deltasim.training.world_model_stage_config import WorldModelStageConfig, resolve_model_config
 
 BEST_METRIC = "world_model/total"
@@ -117,19 +118,8 @@ class WorldModelStage:
 
     def _warm_start(self, path: Path, components: tuple[str, ...]) -> None:
         """Load `components` of checkpoint `path` into the fresh models (strict names and shapes)."""
-        modules = self.components.modules()
-        unknown = sorted(set(components) - set(modules))
-        if unknown or not components:
-            raise ValueError(f"init_components {list(components)}: choose one or more of {sorted(modules)}")
-        ckpt = load_checkpoint(path)
-        for name in components:
-            ours, theirs = getattr(self.config, name), getattr(ckpt.config, name)
-            if name == "tokenizer" and ours.kind != theirs.kind:
-                raise CheckpointError(
-                    f"{path}: holds a {theirs.kind!r} tokenizer, this run builds {ours.kind!r}"
-                )
-            ckpt.load_into(name, modules[name])
-        print(f"warm start: loaded {', '.join(components)} from {path}")
+        loaded = load_weights(path, self.components.modules(), self.config, components)
+        print(f"warm start: loaded {', '.join(loaded)} from {path}")
 
     def _trainers(self) -> dict[str, ComponentTrainer]:
         return {"tokenizer": self.tok_trainer, "world_model": self.wm_trainer}

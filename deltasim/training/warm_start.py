@@ -1,0 +1,98 @@
+"""Warm starts: a run that begins from a checkpoint's weights and from another store's episodes.
+
+`load_weights` copies named components of a checkpoint into freshly built models (strict names and shapes, a
+tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. `seed_store` copies the
+complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
+run killed mid-copy redoes it on resume instead of training on part of the data.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+
+from torch import nn
+from tqdm.auto import tqdm
+
+from deltasim.checkpoint import CheckpointError, load_checkpoint
+from deltasim.config import DeltaIrisConfig
+from deltasim.data.atomic_files import atomic_write
+from deltasim.data.store import EpisodeStore
+
+SEEDED_MARKER = "seeded_from.json"
+"""File in a store's root written once `seed_store` has copied every episode: the source path and the frames
+and episodes copied."""
+
+
+def load_weights(
+    path: str | Path,
+    modules: dict[str, nn.Module],
+    config: DeltaIrisConfig,
+    components: Iterable[str] | None = None,
+) -> list[str]:
+    """Load `components` of checkpoint `path` into `modules[name]`; returns the names loaded.
+
+    `components=None` loads every one of `modules` that the checkpoint holds (at least one). ValueError for an
+    empty or unknown component list; CheckpointError when the checkpoint lacks a component, when a tensor's name
+    or shape differs, or when its tokenizer is of another kind than `config`'s."""
+    ckpt = load_checkpoint(path)
+    if components is None:
+        components = [name for name in modules if name in ckpt.components()]
+        if not components:
+            raise CheckpointError(f"{path}: holds none of {sorted(modules)}")
+    components = list(components)
+    unknown = sorted(set(components) - set(modules))
+    if unknown or not components:
+        raise ValueError(f"init_components {components}: choose one or more of {sorted(modules)}")
+    if "tokenizer" in components and config.tokenizer.kind != ckpt.config.tokenizer.kind:
+        raise CheckpointError(
+            f"{path}: holds a {ckpt.config.tokenizer.kind!r} tokenizer, this run builds {config.tokenizer.kind!r}"
+        )
+    for name in components:
+        ckpt.load_into(name, modules[name])
+    return components
+
+
+def seed_store(store: EpisodeStore, source: str | Path, split: str = "train", progress: bool = True) -> int:
+    """Copy the complete `split` episodes of the store at `source` into `store` (once); returns how many.
+
+    A store already seeded from `source` is left alone (0 copied). A store seeded only in part (a kill during
+    the copy) has its `split` cleared and is copied again. ValueError when `source` is not a store of the same
+    env and action count, or is `store` itself."""
+    source = Path(source)
+    seeded = _read_marker(store)
+    if seeded is not None:
+        if seeded["source"] != str(source.resolve()):
+            raise ValueError(f"{store.root} was seeded from {seeded['source']}, not {source}")
+        return 0
+    src = EpisodeStore.open(source)
+    if src.root.resolve() == store.root.resolve():
+        raise ValueError(f"cannot seed {store.root} from itself")
+    actions_differ = None not in (src.num_actions, store.num_actions) and src.num_actions != store.num_actions
+    if src.env_id != store.env_id or actions_differ:
+        raise ValueError(
+            f"{source}: a store of {src.env_id!r} with {src.num_actions} actions; this run needs "
+            f"{store.env_id!r} with {store.num_actions}"
+        )
+    store.clear(split)
+    ids = src.ids(split, complete_only=True)
+    frames = 0
+    for episode_id in tqdm(ids, desc=f"seeding the store from {source}", disable=not progress):
+        store.put(src.load(episode_id), split)
+        frames += src.info(episode_id).length
+    record = {"source": str(source.resolve()), "split": split, "episodes": len(ids), "frames": frames}
+    atomic_write(store.root / SEEDED_MARKER, [json.dumps(record, indent=2).encode()])
+    src.close()
+    return len(ids)
+
+
+def seeded_frames(store: EpisodeStore) -> int:
+    """Frames `seed_store` copied into `store` (0 for a store never seeded)."""
+    seeded = _read_marker(store)
+    return 0 if seeded is None else int(seeded["frames"])
+
+
+def _read_marker(store: EpisodeStore) -> dict | None:
+    path = store.root / SEEDED_MARKER
+    return json.loads(path.read_text()) if path.is_file() else None
