@@ -112,6 +112,14 @@ class WorldModelTrainer(ComponentTrainer):
         """Set (by a caller that froze the tokenizer) so that the first `decoded_frames_fraction` of each
         training batch's segments get the tokenizer's open-loop decoded frames as I-token inputs."""
 
+    def use_frozen_tokenizer(self, store) -> None:
+        """The tokenizer will not change again: read each episode's tokens (and, with decoded_frames_fraction
+        > 0, the dream's decoded frames) from caches filled once per episode of `store`, on first use."""
+        self.token_cache = TokenCache(self.tokenizer, store, self.device)
+        config = self.module.config
+        if config.decoded_frames_fraction > 0:
+            self.decoded_frames = DecodedFrameCache(self.token_cache, chain=config.decoded_frames_chain)
+
     def losses(self, batch: Batch):
         frames = batch.float_frames()  # (B, T, 3, 64, 64)
         fraction = self.module.config.decoded_frames_fraction

@@ -33,12 +33,10 @@ from deltasim.threads import apply_threads
 from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
-from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.optim import resolve_device
 from deltasim.training.run_config import TrainAgentConfig, resolve_run
 from deltasim.training.run_state import PHASES, RunProgress, RunState
 from deltasim.training.state import rng_state, set_rng_state
-from deltasim.training.token_cache import TokenCache
 from deltasim.training.warm_start import load_weights, seed_store, seeded_frames
 
 
@@ -231,10 +229,7 @@ class DynaLoop:
 
     def _world_model(self, epoch: int) -> None:
         if self._tokenizer_frozen() and self.wm_trainer.token_cache is None:
-            self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
-            if self.config.world_model.decoded_frames_fraction > 0:
-                chain = self.config.world_model.decoded_frames_chain
-                self.wm_trainer.decoded_frames = DecodedFrameCache(self.wm_trainer.token_cache, chain=chain)
+            self.wm_trainer.use_frozen_tokenizer(self.store)
         self._train_component(epoch, "world_model", self.wm_trainer, self.config.dyna.world_model_start_epoch)
 
     def _agent(self, epoch: int) -> None:

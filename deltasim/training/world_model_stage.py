@@ -32,7 +32,6 @@ from deltasim.eval.rollout_fidelity import (
 from deltasim.models.build import WorldModelComponents, build_components
 from deltasim.threads import apply_threads
 from deltasim.training.component_trainer import ComponentTrainer, TokenizerTrainer, WorldModelTrainer
-from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.evaluation import (
     heldout_batches,
     save_reconstruction_grid,
@@ -41,7 +40,6 @@ from deltasim.training.evaluation import (
 )
 from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
-from deltasim.training.token_cache import TokenCache
 from deltasim.training.warm_start import load_weights
 from deltasim.training.world_model_stage_config import WorldModelStageConfig, resolve_model_config
 
@@ -219,12 +217,7 @@ class WorldModelStage:
             optim = trainer.config
             trainer.total_steps = total
             if name == "world_model" and self.stage.cache_tokens and trainer.steps < total:
-                self.wm_trainer.token_cache = TokenCache(self.components.tokenizer, self.store, self.device)
-                wm_config = self.config.world_model
-                if wm_config.decoded_frames_fraction > 0:
-                    self.wm_trainer.decoded_frames = DecodedFrameCache(
-                        self.wm_trainer.token_cache, chain=wm_config.decoded_frames_chain
-                    )
+                self.wm_trainer.use_frozen_tokenizer(self.store)
             elif name == "world_model" and self.config.world_model.decoded_frames_fraction > 0:
                 print("warning: decoded_frames_fraction needs the token cache (--cache-tokens); real frames only")
             while trainer.steps < total:
