@@ -59,3 +59,33 @@ def test_end_readout_at_the_weighted_optimum_is_the_true_probability() -> None:
     draws = reward_readout.imagined_terminations(config, logits.expand(20000, 2),
                                                  torch.Generator().manual_seed(0))
     assert draws.dtype == torch.bool and float(draws.float().mean()) == pytest.approx(p_end, abs=0.006)
+
+
+def test_imagined_gain_floor_zeroes_unconfident_gains_only() -> None:
+    """A positive imagined reward below the floor is paid as 0; confident gains and every loss are kept."""
+    config = WorldModelConfig(imagined_gain_floor=0.3)
+    two_hot = TwoHot(config.reward_bins, *config.reward_range)
+    targets = torch.tensor([0.1, 0.25, 0.8, 1.0, -0.2, 0.0])
+    logits = torch.log(two_hot.encode(targets) + 1e-9)  # each row's mass on its reward's two buckets
+    means = reward_readout.expected_rewards(config, two_hot, logits)
+    assert torch.allclose(means, targets, atol=1e-3)  # the constructed heads mean what they say
+    paid = reward_readout.imagined_rewards(config, two_hot, logits)
+    assert torch.equal(paid[:2], torch.zeros(2))
+    assert torch.allclose(paid[2:], means[2:])
+    config.imagined_gain_floor = 0.0  # the paper's readout: the mean, unchanged
+    assert torch.allclose(reward_readout.imagined_rewards(config, two_hot, logits), means)
+    sign = WorldModelConfig(reward_head="sign", imagined_gain_floor=0.5)  # sampled sign classes are +-1 or 0
+    sampled = reward_readout.imagined_rewards(sign, two_hot, torch.tensor([[0.0, 0.0, 30.0], [30.0, 0.0, 0.0]]))
+    assert sampled.tolist() == [1.0, -1.0]
+
+
+def test_gain_floor_is_validated_and_overridable_in_the_dream(tiny_ckpt) -> None:
+    from deltasim.dream.registration import make_dream_vector_env
+    from deltasim.models.world_model import WorldModel
+
+    with pytest.raises(ValueError, match="imagined_gain_floor"):
+        WorldModel(WorldModelConfig(imagined_gain_floor=-0.1))
+    env = make_dream_vector_env(tiny_ckpt, num_envs=1, gain_floor=0.4)
+    assert env.dream.world_model.config.imagined_gain_floor == 0.4
+    with pytest.raises(ValueError, match="imagined_gain_floor"):
+        make_dream_vector_env(tiny_ckpt, num_envs=1, gain_floor=float("nan"))

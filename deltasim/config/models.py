@@ -144,6 +144,11 @@ class WorldModelConfig:
     (Crafter's rewards are rare; 1 is the paper's plain mean)."""
     end_event_weight: float = 1.0
     """Class balance: weight of the termination CE at steps that end the episode, relative to the others."""
+    imagined_gain_floor: float = 0.0
+    """Imagination only (no effect on training): an imagined positive reward below this is paid as 0 (negative
+    ones unchanged). The reward head's mean spreads the chance of a rare unlock over every step where it might
+    happen (about 0.1 per `do` on grass for a first sapling), and agents learn to farm such expected values; with
+    a floor a gain counts only where the world model is confident of it. 0 is the paper's mean reward."""
     decoded_frames_fraction: float = 0.0
     """Share of each training batch's segments whose I-token frames are the frozen tokenizer's open-loop
     decodings of the true tokens (`training.decoded_frame_cache`), the kind of frame the dream feeds back,

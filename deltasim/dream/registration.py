@@ -86,10 +86,13 @@ def make_dream_vector_env(
     store: str | Path | EpisodeStore | None = None,
     burn_in: int = 5,
     env_id: str | None = "crafter",
+    gain_floor: float | None = None,
     **kwargs: Any,
 ) -> DreamVectorEnv:
     """A `DreamVectorEnv` from a checkpoint. Starts: the checkpoint's bank, or segments of `store`.
     `env_id` is the real env the checkpoint must be trained on (`atari:*`: any game; None: any env).
+    `gain_floor` replaces the checkpoint's `world_model.imagined_gain_floor` (imagined positive rewards below it
+    are paid as 0).
 
     Other keyword arguments (horizon, temperature, autoreset_mode, tensor_mode, window_keep, render_mode,
     cnn_chunk, channels_last, fused_norm) go to `DreamVectorEnv`.
@@ -97,6 +100,8 @@ def make_dream_vector_env(
     ckpt = resolve_checkpoint(ckpt, env_id)
     device = torch.device(device)
     components = load_components(ckpt, device)
+    if gain_floor is not None:
+        components.world_model.set_gain_floor(gain_floor)
     wanted = kwargs.get("channels_last")
     if device.type == "cpu" if wanted is None else wanted:  # the env owns these models: convert once
         convert_channels_last(components.tokenizer, components.world_model)

@@ -87,10 +87,15 @@ def imagined_rewards(
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
     """Rewards of imagined steps, logits (..., C) -> (...) float: the two-hot mean (two_hot), or a class
-    sampled from the head (with `generator`) minus 1 (sign)."""
+    sampled from the head (with `generator`) minus 1 (sign); positive ones below `imagined_gain_floor` -> 0."""
     if config.reward_head == "two_hot":
-        return expected_rewards(config, two_hot, logits)
-    return sample_categorical(calibrated_reward_logits(config, two_hot, logits), generator).float() - 1.0
+        rewards = expected_rewards(config, two_hot, logits)
+    else:
+        rewards = sample_categorical(calibrated_reward_logits(config, two_hot, logits), generator).float() - 1.0
+    floor = config.imagined_gain_floor
+    if floor > 0:
+        rewards = rewards.masked_fill((rewards > 0) & (rewards < floor), 0.0)
+    return rewards
 
 
 def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,

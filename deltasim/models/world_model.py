@@ -19,6 +19,7 @@ canonical at the input), the reward-head readouts in `reward_readout.py` and the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -85,6 +86,13 @@ class WorldModel(nn.Module):
         self.head_ends = make_head(e, 2)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
+        self.set_gain_floor(config.imagined_gain_floor)
+
+    def set_gain_floor(self, floor: float) -> None:
+        """Imagined positive rewards below `floor` are paid as 0 from now on (`imagined_gain_floor`)."""
+        if not (math.isfinite(floor) and floor >= 0):
+            raise ValueError(f"imagined_gain_floor must be a finite number >= 0, got {floor}")
+        self.config.imagined_gain_floor = float(floor)
 
     # ----------------------------------------------------------------- embeddings
     def embed_frame(self, frames: torch.Tensor) -> torch.Tensor:

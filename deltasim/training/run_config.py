@@ -65,6 +65,9 @@ class TrainAgentConfig:
     """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
     eval_episodes: int | None = None
     """Budget override: real test episodes per evaluation (preset cpu: 8)."""
+    imagined_gain_floor: float | None = None
+    """Dream override: imagined positive rewards below this are paid as 0 (`WorldModelConfig.imagined_gain_floor`;
+    presets: 0, the paper's mean reward)."""
     init_from: Path | None = None
     """Warm start from this checkpoint: its model config (instead of a preset) and its tokenizer, world-model
     and (native agent) actor-critic weights. Every epoch, the first included, then collects with the agent and
@@ -84,8 +87,10 @@ BUDGET_FIELDS = {  # option -> (config section, field)
     "agent_updates": ("actor_critic", "steps_per_epoch"),
     "eval_every": ("dyna", "eval_every"),
     "eval_episodes": ("dyna", "eval_episodes"),
+    "imagined_gain_floor": ("world_model", "imagined_gain_floor"),
 }
-"""The budget options of `TrainAgentConfig` and the config fields they set (fresh runs and resumes alike)."""
+"""The budget (and dream) options of `TrainAgentConfig` and the config fields they set (fresh runs and resumes
+alike)."""
 
 
 def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
