@@ -12,7 +12,7 @@ as it finishes (so a killed comparison resumes where it stopped):
 - `sb3_dream`: SB3 PPO trained from scratch for `--sb3-dream-steps` imagined steps in the run's final, frozen
   dream (`sb3_frozen_dream.py`, starts from the run's store);
 - `ppo_real`: SB3 PPO (`CnnPolicy`) trained on real Crafter train worlds for as many real steps as the run's
-  store holds (its seeded episodes included), scored every fifth of the way for the curve;
+  checkpoint was trained on (its seeded episodes included), scored every fifth of the way for the curve;
 - `random`: uniform random actions;
 
 all by `agent_eval.score` on `--episodes` episodes of the same fixed test worlds (seed 1234): Crafter score with
@@ -141,8 +141,8 @@ def main() -> None:
         train_from_scratch(run_dir, args.epochs, args.threads)
     torch.set_num_threads(args.threads)
     ckpt_path = run_dir / "latest.safetensors"
-    store = EpisodeStore.open(run_dir / "store")
-    frames = store.num_frames("train")
+    store = EpisodeStore.open(run_dir / "store")  # a run stopped mid-epoch holds more than its checkpoint saw
+    frames = load_checkpoint(ckpt_path).provenance.get("train_frames", store.num_frames("train"))
     seeded = json.loads((run_dir / "store" / "seeded_from.json").read_text())["frames"] if (
         run_dir / "store" / "seeded_from.json").is_file() else 0
     parts = run_dir / "agent_crafter"
