@@ -111,8 +111,9 @@ AGENTS = {
 
 def markdown(result: dict) -> str:
     """The comparison table for benchmarks/README.md."""
-    lines = [f"Run `{result['run_dir']}`: {result['real_frames']} real frames in its store "
-             f"({result['seeded_frames']} of them seeded from another store); "
+    lines = [f"Run `{result['run_dir']}`: {result['real_frames']} real frames behind its checkpoint "
+             f"({result['seeded_frames']} of them seeded from another store); SB3 PPO on the real env: "
+             f"{result['ppo_real']['real_frames']} real frames; "
              f"{result['episodes']} real test episodes each (seed {EVAL_SEED}).", "",
              "| agent | Crafter score % [95% CI] | return | top success rates % |", "|---|---|---|---|"]
     for key, label in AGENTS.items():
