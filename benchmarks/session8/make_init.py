@@ -1,9 +1,12 @@
 """Session 8: the init checkpoint = session-7 world model (tokenizer + world model + its start bank) + shipped agent."""
+from pathlib import Path
+
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.models.actor_critic import ActorCritic
 from deltasim.models.build import build_components
 
-wm = load_checkpoint("runs/s7/wm.safetensors")
+Path("runs/s8").mkdir(parents=True, exist_ok=True)
+wm = load_checkpoint("runs/s7/wm.safetensors")  # benchmarks/README.md, "Under the agent's own actions" (launch.sh of session 7)
 ag = load_checkpoint("checkpoints/crafter-cpu.safetensors")
 cfg = wm.config
 assert cfg.actor_critic == ag.config.actor_critic, "actor-critic configs differ"
