@@ -47,6 +47,8 @@ def main() -> None:
     parser.add_argument("--curve-every", type=int, default=0, help="imagined steps between real-score points")
     parser.add_argument("--curve-episodes", type=int, default=16)
     parser.add_argument("--curve-png", type=Path, default=None)
+    parser.add_argument("--gain-floor", type=float, default=None,
+                        help="override the checkpoint's world_model.imagined_gain_floor")
     args = parser.parse_args()
     if args.steps < 1 or args.episodes < 1 or args.curve_every < 0:
         parser.error("--steps and --episodes must be >= 1, --curve-every >= 0")
@@ -54,6 +56,8 @@ def main() -> None:
     torch.manual_seed(args.seed)
     ckpt = load_checkpoint(args.ckpt)
     components = load_components(ckpt, "cpu")
+    if args.gain_floor is not None:
+        components.world_model.set_gain_floor(args.gain_floor)
     config = ckpt.config
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model,
@@ -78,7 +82,8 @@ def main() -> None:
             point()
     result = {
         "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
-        "ckpt": str(args.ckpt), "store": str(args.store), "dream_horizon": config.dyna.sb3_dream_horizon,
+        "ckpt": str(args.ckpt), "store": str(args.store),
+        "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
         "num_envs": config.dyna.sb3_num_envs, "curve": curve,
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
