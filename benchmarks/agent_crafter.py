@@ -40,6 +40,7 @@ from deltasim.data.store import EpisodeStore
 from deltasim.training.agents import native_agent_from_checkpoint
 from deltasim.training.dyna import train_agent
 from deltasim.training.run_config import TrainAgentConfig
+from deltasim.training.warm_start import seeded_frames
 
 REPO = Path(__file__).resolve().parents[1]
 BENCH = Path(__file__).resolve().parent
@@ -144,8 +145,7 @@ def main() -> None:
     ckpt_path = run_dir / "latest.safetensors"
     store = EpisodeStore.open(run_dir / "store")  # a run stopped mid-epoch holds more than its checkpoint saw
     frames = load_checkpoint(ckpt_path).provenance.get("train_frames", store.num_frames("train"))
-    seeded = json.loads((run_dir / "store" / "seeded_from.json").read_text())["frames"] if (
-        run_dir / "store" / "seeded_from.json").is_file() else 0
+    seeded = seeded_frames(store)
     parts = run_dir / "agent_crafter"
     parts.mkdir(exist_ok=True)
 

@@ -51,8 +51,8 @@ def log_collect(
     writer: SummaryWriter, report: CollectionReport, frames_total: int, step: int
 ) -> dict[str, float]:
     """Log one collect call (`collect/*`, `return/real_collect*`); returns its headline numbers for
-    `RunProgress.epoch_metrics`: `collect_return` and `collect_reward_per_step`, and for Atari `collect_game_score` and `collect_hns`
-    when a game ended."""
+    `RunProgress.epoch_metrics`: `collect_return` and `collect_reward_per_step`, and for Atari
+    `collect_game_score` and `collect_hns` when a game ended."""
     stats = collect_stats(report, frames_total)
     headline = {}
     if "return_mean" in stats:

@@ -77,29 +77,28 @@ class TrainAgentConfig:
     data the --init-from checkpoint was trained on)."""
 
 
-BUDGET_FIELDS = {  # option -> (config section, field)
-    "collect_steps_first_epoch": ("dyna", "collect_steps_first_epoch"),
-    "collect_steps": ("dyna", "collect_steps_per_epoch"),
-    "tokenizer_steps_first_epoch": ("tokenizer_optim", "steps_first_epoch"),
-    "tokenizer_steps": ("tokenizer_optim", "steps_per_epoch"),
-    "world_model_steps_first_epoch": ("world_model_optim", "steps_first_epoch"),
-    "world_model_steps": ("world_model_optim", "steps_per_epoch"),
-    "agent_updates": ("actor_critic", "steps_per_epoch"),
-    "eval_every": ("dyna", "eval_every"),
-    "eval_episodes": ("dyna", "eval_episodes"),
-    "imagined_gain_floor": ("world_model", "imagined_gain_floor"),
+BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
+    "collect_steps_first_epoch": ("dyna", "collect_steps_first_epoch", 0),
+    "collect_steps": ("dyna", "collect_steps_per_epoch", 0),
+    "tokenizer_steps_first_epoch": ("tokenizer_optim", "steps_first_epoch", 0),
+    "tokenizer_steps": ("tokenizer_optim", "steps_per_epoch", 0),
+    "world_model_steps_first_epoch": ("world_model_optim", "steps_first_epoch", 0),
+    "world_model_steps": ("world_model_optim", "steps_per_epoch", 0),
+    "agent_updates": ("actor_critic", "steps_per_epoch", 0),
+    "eval_every": ("dyna", "eval_every", 1),
+    "eval_episodes": ("dyna", "eval_episodes", 1),
+    "imagined_gain_floor": ("world_model", "imagined_gain_floor", 0),
 }
-"""The budget (and dream) options of `TrainAgentConfig` and the config fields they set (fresh runs and resumes
-alike)."""
+"""The budget (and dream) options of `TrainAgentConfig`, the config fields they set (fresh runs and resumes
+alike) and their smallest allowed value."""
 
 
 def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
-    """Write the budget overrides that are set into `config`; ValueError for a negative one."""
-    for name, (section, field_name) in BUDGET_FIELDS.items():
+    """Write the budget overrides that are set into `config`; ValueError for one below its smallest value."""
+    for name, (section, field_name, least) in BUDGET_FIELDS.items():
         value = getattr(options, name)
         if value is None:
             continue
-        least = 1 if name in ("eval_every", "eval_episodes") else 0
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
         setattr(getattr(config, section), field_name, value)

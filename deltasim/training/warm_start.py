@@ -66,24 +66,24 @@ def seed_store(store: EpisodeStore, source: str | Path, split: str = "train", pr
         if seeded["source"] != str(source.resolve()):
             raise ValueError(f"{store.root} was seeded from {seeded['source']}, not {source}")
         return 0
-    src = EpisodeStore.open(source)
-    if src.root.resolve() == store.root.resolve():
-        raise ValueError(f"cannot seed {store.root} from itself")
-    actions_differ = None not in (src.num_actions, store.num_actions) and src.num_actions != store.num_actions
-    if src.env_id != store.env_id or actions_differ:
-        raise ValueError(
-            f"{source}: a store of {src.env_id!r} with {src.num_actions} actions; this run needs "
-            f"{store.env_id!r} with {store.num_actions}"
-        )
-    store.clear(split)
-    ids = src.ids(split, complete_only=True)
-    frames = 0
-    for episode_id in tqdm(ids, desc=f"seeding the store from {source}", disable=not progress):
-        store.put(src.load(episode_id), split)
-        frames += src.info(episode_id).length
+    with EpisodeStore.open(source) as src:
+        if src.root.resolve() == store.root.resolve():
+            raise ValueError(f"cannot seed {store.root} from itself")
+        actions_differ = None not in (src.num_actions, store.num_actions) and src.num_actions != store.num_actions
+        if src.env_id != store.env_id or actions_differ:
+            raise ValueError(
+                f"{source}: a store of {src.env_id!r} with {src.num_actions} actions; this run needs "
+                f"{store.env_id!r} with {store.num_actions}"
+            )
+        store.clear(split)
+        ids = src.ids(split, complete_only=True)
+        frames = 0
+        for episode_id in tqdm(ids, desc=f"seeding the store from {source}", disable=not progress):
+            episode = src.load(episode_id)
+            store.put(episode, split)
+            frames += len(episode)
     record = {"source": str(source.resolve()), "split": split, "episodes": len(ids), "frames": frames}
     atomic_write(store.root / SEEDED_MARKER, [json.dumps(record, indent=2).encode()])
-    src.close()
     return len(ids)
 
 
