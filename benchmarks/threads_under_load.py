@@ -44,7 +44,8 @@ batch = Batch(frames=torch.randint(0, 256, (b, t, 3, 64, 64), dtype=torch.uint8)
               actions=torch.randint(0, 17, (b, t)), rewards=torch.zeros(b, t),
               terminated=torch.zeros(b, t, dtype=torch.bool), truncated=torch.zeros(b, t, dtype=torch.bool),
               mask=torch.ones(b, t, dtype=torch.bool), episode_ids=torch.zeros(b, dtype=torch.long),
-              starts=torch.zeros(b, dtype=torch.long))
+              starts=torch.zeros(b, dtype=torch.long), unlocked=torch.zeros(b, t, 22, dtype=torch.bool),
+              unlocks=torch.zeros(b, t, 22, dtype=torch.bool), unlocks_known=torch.zeros(b, dtype=torch.bool))
 trainer.train_step(batch)
 n, start = 0, time.perf_counter()
 while time.perf_counter() - start < seconds:

@@ -149,6 +149,16 @@ class WorldModelConfig:
     ones unchanged). The reward head's mean spreads the chance of a rare unlock over every step where it might
     happen (about 0.1 per `do` on grass for a first sapling), and agents learn to farm such expected values; with
     a floor a gain counts only where the world model is confident of it. 0 is the paper's mean reward."""
+    num_achievements: int = 0
+    """Achievement memory (beyond the paper; 0 = off, the paper). With 22 (Crafter) the world model is told at each
+    action which achievements the episode has unlocked so far (a learned embedding of the 22 bits added to the
+    action token) and predicts, at the action position, which ones the action unlocks (22 Bernoulli logits,
+    `head_unlocks`). The reward head then learns only the rest of the reward (Crafter: health changes), and an
+    imagined step pays the reward head's value plus 1 per unlock sampled among the achievements not yet unlocked,
+    so a dream, like the game, pays each unlock once per episode (`deltasim.data.unlocks`). Needs stores whose
+    episodes record unlock steps (collected by this version)."""
+    unlocks_weight: float = 1.0
+    """Weight of the unlock head's loss (sum over achievements of the BCE, mean over real steps)."""
     decoded_frames_fraction: float = 0.0
     """Share of each training batch's segments whose I-token frames are the frozen tokenizer's open-loop
     decodings of the true tokens (`training.decoded_frame_cache`), the kind of frame the dream feeds back,

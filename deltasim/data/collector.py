@@ -29,6 +29,7 @@ from deltasim.data.collection_report import CollectionReport
 from deltasim.data.episode import Episode
 from deltasim.data.policies import Policy, reset_policy
 from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import new_unlocks
 from deltasim.eval.atari_score import AtariSummary, atari_game, summarize_atari
 from deltasim.eval.crafter_score import ACHIEVEMENTS, summarize
 
@@ -43,7 +44,20 @@ class _Running:
     actions: list[int] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
     achievements: dict[str, int] = field(default_factory=dict)
+    unlock_steps: dict[str, int] | None = None  # Crafter: first-unlock step per achievement; None elsewhere
     episode_id: int | None = None
+
+    def record_unlocks(self, achievements: dict[str, int]) -> None:
+        """After appending step t: note the achievements whose count left 0 with `achievements` (the info of
+        the step's result); without achievement info (not Crafter) unlock steps stay None."""
+        if not achievements:
+            return
+        if self.unlock_steps is None:
+            self.unlock_steps = {}
+        before = np.array([self.achievements.get(a, 0) for a in ACHIEVEMENTS])
+        after = np.array([achievements[a] for a in ACHIEVEMENTS])
+        for name in new_unlocks(before, after):
+            self.unlock_steps.setdefault(name, len(self.actions) - 1)
 
     def episode(self, terminated: bool = False, truncated: bool = False) -> Episode:
         n = len(self.actions)
@@ -58,6 +72,7 @@ class _Running:
             terminated=term,
             truncated=trunc,
             achievements=self.achievements,
+            unlock_steps=self.unlock_steps,
         )
 
 
@@ -192,13 +207,18 @@ class Collector:
             run.actions.append(int(actions[i]))
             run.rewards.append(float(rewards[i]))
             if terminated[i] or truncated[i]:
-                run.achievements = self._info_achievements(info["final_info"], i)
+                final = self._info_achievements(info["final_info"], i)
+                run.record_unlocks(final)
+                run.achievements = final
                 self._finish(i, bool(terminated[i]), bool(truncated[i]), report)
                 ended.append(i)
                 if self._game is not None:
                     self._end_game_if_reset(i, info, report)
             # after an end, `info` (and the new _Running) belong to the next episode
-            self._running[i].achievements = self._info_achievements(info, i)
+            current = self._info_achievements(info, i)
+            if not (terminated[i] or truncated[i]):
+                run.record_unlocks(current)
+            self._running[i].achievements = current
         if ended:
             reset_policy(policy, ended)
         self._obs = next_obs

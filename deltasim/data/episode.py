@@ -1,7 +1,8 @@
 """One episode of real experience as aligned numpy arrays, and its safetensors file format.
 
 File format (a plain safetensors file, readable by `safetensors.safe_open`): the five arrays of `Episode`
-and string metadata {format, version, episode_id, split, complete, env_id, achievements (JSON), crc32}.
+and string metadata {format, version, episode_id, split, complete, env_id, achievements (JSON), unlock_steps
+(JSON, optional), crc32}.
 `crc32` is the CRC-32 of the whole data buffer (every array's bytes, in file order); files written before it
 existed have none and are read unchecked.
 """
@@ -14,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from deltasim.data.unlocks import check_unlock_steps
 
 ARRAY_FIELDS = ("frames", "actions", "rewards", "terminated", "truncated")
 """Names of the per-step arrays of an `Episode`, in storage order."""
@@ -42,6 +45,9 @@ class Episode:
     truncated: np.ndarray  # (T,) bool, True at the last step if it ended by a time limit
     achievements: dict[str, int] = field(default_factory=dict)
     """Final cumulative achievement counts (Crafter's info["achievements"]); empty if unknown."""
+    unlock_steps: dict[str, int] | None = None
+    """Crafter: achievement name -> the step whose action first unlocked it (`deltasim.data.unlocks`); None
+    where not recorded (other envs, stores collected before it existed)."""
 
     @classmethod
     def from_arrays(
@@ -52,6 +58,7 @@ class Episode:
         terminated=None,
         truncated=None,
         achievements: dict[str, int] | None = None,
+        unlock_steps: dict[str, int] | None = None,
     ) -> Episode:
         """Build an episode from array-likes, converting to the required dtypes (flags default to False)."""
         frames = np.asarray(frames, dtype=np.uint8)
@@ -65,6 +72,7 @@ class Episode:
             terminated=np.asarray(terminated, dtype=np.bool_),
             truncated=np.asarray(truncated, dtype=np.bool_),
             achievements={str(k): int(v) for k, v in (achievements or {}).items()},
+            unlock_steps=None if unlock_steps is None else {str(k): int(v) for k, v in unlock_steps.items()},
         )
         episode.validate()
         return episode
@@ -104,9 +112,12 @@ class Episode:
                 )
         if not isinstance(self.achievements, dict):
             raise ValueError(f"Episode.achievements must be a dict, got {type(self.achievements).__name__}")
+        if self.unlock_steps is not None:
+            check_unlock_steps(self.unlock_steps, n)
 
     def slice(self, start: int, stop: int) -> Episode:
-        """Steps [start, stop) as a new episode sharing memory (achievements are kept only if stop == T)."""
+        """Steps [start, stop) as a new episode sharing memory (achievements are kept only if stop == T,
+        unlock steps only if start == 0)."""
         n = len(self)
         if not 0 <= start <= stop <= n:
             raise ValueError(f"Episode.slice({start}, {stop}) out of range for an episode of length {n}")
@@ -119,6 +130,8 @@ class Episode:
             terminated=terminated,
             truncated=truncated,
             achievements=dict(self.achievements) if stop == n else {},
+            unlock_steps=None if self.unlock_steps is None or start != 0
+            else {k: v for k, v in self.unlock_steps.items() if v < stop},
         )
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -158,6 +171,7 @@ class EpisodeHeader:
     achievements: dict[str, int]
     crc32: int | None = None  # CRC-32 of the data buffer; None in files written before checksums
     data_bytes: int = 0  # size of the data buffer
+    unlock_steps: dict[str, int] | None = None  # see Episode.unlock_steps
 
 
 def data_checksum(chunks) -> int:
@@ -209,6 +223,9 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
         complete = {"true": True, "false": False}[meta["complete"]]
         achievements = {str(k): int(v) for k, v in json.loads(meta.get("achievements", "{}")).items()}
         crc32 = int(meta["crc32"]) if "crc32" in meta else None
+        unlock_steps = None
+        if "unlock_steps" in meta:
+            unlock_steps = {str(k): int(v) for k, v in json.loads(meta["unlock_steps"]).items()}
     except (KeyError, ValueError, TypeError, AttributeError) as e:
         raise ValueError(f"bad episode metadata {meta!r} ({type(e).__name__}: {e})") from None
     if version > EPISODE_VERSION:
@@ -239,8 +256,10 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
             raise ValueError(f"tensor {name!r} has shape {shape}, inconsistent with {length} steps")
     data_bytes = max(offset + int(np.prod(shape, dtype=np.int64)) * FIELD_DTYPES[name].itemsize
                      for name, (shape, offset) in entries.items())
+    if unlock_steps is not None:
+        check_unlock_steps(unlock_steps, length)
     return EpisodeHeader(length, 8 + n, entries, episode_id, str(meta.get("split")), complete, achievements,
-                         crc32, data_bytes)
+                         crc32, data_bytes, unlock_steps)
 
 
 def read_header(path) -> EpisodeHeader:

@@ -14,6 +14,7 @@ from einops import rearrange
 
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.store import EpisodeStore, StoreError, check_split
+from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits
 
 COMPONENTS = ("tokenizer", "world_model", "actor_critic")
 """Components that keep separate sampling counts."""
@@ -34,6 +35,9 @@ class Batch:
     mask: torch.Tensor  # (B, T) bool, True where the step is real (not padding)
     episode_ids: torch.Tensor  # (B,) int64
     starts: torch.Tensor  # (B,) int64 episode step of each segment's first position (< 0 with left padding)
+    unlocked: torch.Tensor  # (B, T, 22) bool, achievements unlocked before action t (`deltasim.data.unlocks`)
+    unlocks: torch.Tensor  # (B, T, 22) bool, achievements first unlocked by action t
+    unlocks_known: torch.Tensor  # (B,) bool, False where the episode has no recorded unlock steps
 
     def to(self, device: torch.device | str, non_blocking: bool = False) -> Batch:
         """Copy of the batch with every tensor on `device`."""
@@ -142,6 +146,9 @@ class SegmentSampler:
         terminated = np.zeros((batch_size, seq_len), dtype=bool)
         truncated = np.zeros((batch_size, seq_len), dtype=bool)
         mask = np.zeros((batch_size, seq_len), dtype=bool)
+        unlocked = np.zeros((batch_size, seq_len, NUM_ACHIEVEMENTS), dtype=bool)
+        unlocks = np.zeros((batch_size, seq_len, NUM_ACHIEVEMENTS), dtype=bool)
+        known = np.zeros(batch_size, dtype=bool)
         for b in range(batch_size):
             data = self.store.read(int(episode_ids[b]), int(lo[b]), int(hi[b]))
             k, n = int(lo[b] - start[b]), int(hi[b] - lo[b])
@@ -151,6 +158,11 @@ class SegmentSampler:
             terminated[b, k : k + n] = data["terminated"]
             truncated[b, k : k + n] = data["truncated"]
             mask[b, k : k + n] = True
+            steps = self.store.info(int(episode_ids[b])).unlock_steps
+            if steps is not None:
+                known[b] = True
+                before, now = segment_bits(steps, int(lo[b]), n)
+                unlocked[b, k : k + n], unlocks[b, k : k + n] = before, now
         if update_counts:
             np.add.at(self._counts[component], episode_ids, 1)
         return Batch(
@@ -162,6 +174,9 @@ class SegmentSampler:
             mask=torch.from_numpy(mask),
             episode_ids=torch.from_numpy(episode_ids.copy()),
             starts=torch.from_numpy(start.astype(np.int64)),
+            unlocked=torch.from_numpy(unlocked),
+            unlocks=torch.from_numpy(unlocks),
+            unlocks_known=torch.from_numpy(known),
         )
 
     def state_dict(self) -> dict:

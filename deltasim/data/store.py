@@ -188,10 +188,13 @@ class EpisodeStore:
             "env_id": self.env_id,
             "achievements": json.dumps(achievements),
         }
+        if episode.unlock_steps is not None:
+            meta["unlock_steps"] = json.dumps(episode.unlock_steps)
         path = self.path_for(episode_id, split)
         self._maps.drop(episode_id)
         atomic_write(path, encode_episode(episode, meta))
-        self._index.add(EpisodeInfo(episode_id, split, len(episode), complete, path, achievements))
+        self._index.add(EpisodeInfo(episode_id, split, len(episode), complete, path, achievements,
+                                    None if episode.unlock_steps is None else dict(episode.unlock_steps)))
         self.generation += 1
         return episode_id
 
@@ -306,7 +309,9 @@ class EpisodeStore:
     def load(self, episode_id: int) -> Episode:
         """The whole episode in memory; StoreError naming the path if its file is corrupt."""
         info = self.info(episode_id)
-        return Episode(**self.read(episode_id, 0, info.length), achievements=dict(info.achievements))
+        unlock_steps = None if info.unlock_steps is None else dict(info.unlock_steps)
+        return Episode(**self.read(episode_id, 0, info.length), achievements=dict(info.achievements),
+                       unlock_steps=unlock_steps)
 
     def num_frames(self, split: str = "train") -> int:
         """Total stored steps of a split."""

@@ -28,6 +28,8 @@ class EpisodeInfo:
     complete: bool
     path: Path
     achievements: dict[str, int] = field(default_factory=dict)
+    unlock_steps: dict[str, int] | None = None
+    """Step of each achievement's first unlock (`Episode.unlock_steps`); None where not recorded."""
 
 
 def episode_file_id(name: str) -> int | None:
@@ -147,6 +149,7 @@ class StoreIndex:
             self.infos.pop(episode_id, None)
         else:
             self.infos[episode_id] = EpisodeInfo(
-                episode_id, split, header.length, header.complete, path, header.achievements
+                episode_id, split, header.length, header.complete, path, header.achievements,
+                header.unlock_steps,
             )
             self.corrupt.pop(episode_id, None)

@@ -12,6 +12,11 @@ so between steps every row's cache ends just before the last Δ-token of its lat
 leaves a fresh row in the same state). When a row's cache cannot take another block, it is re-primed from
 its most recent `window_keep` blocks (a sliding window: the memory of the last blocks is kept, never
 wiped). The CNNs (decoder, I-token CNN, burn-in encoder) run in row chunks of `cnn_chunk` rows.
+
+With achievement memory (`WorldModelConfig.num_achievements` > 0) each row also carries the achievements its
+episode has unlocked (`unlocked`, from the start context, then from its own imagined unlocks): every action call
+feeds them, an imagined step's reward is the reward head's value plus 1 per unlock sampled among the others,
+and an unlocked achievement is never paid again in that row's episode.
 """
 
 from __future__ import annotations
@@ -28,37 +33,46 @@ from deltasim.models.world_model import WorldModel
 class BlockHistory:
     """Ring buffer of each row's most recent blocks (I-token, action, Δ-tokens) for sliding re-primes."""
 
-    def __init__(self, rows: int, capacity: int, num_tokens: int, embed_dim: int | None, device) -> None:
+    def __init__(self, rows: int, capacity: int, num_tokens: int, embed_dim: int | None, device,
+                 num_achievements: int = 0) -> None:
         self.capacity = capacity
         self.actions = torch.zeros(rows, capacity, dtype=torch.long, device=device)
+        self.unlocked = torch.zeros(rows, capacity, num_achievements, dtype=torch.bool, device=device)
         self.tokens = torch.zeros(rows, capacity, num_tokens, dtype=torch.long, device=device)
         self.iembs = None if embed_dim is None else torch.zeros(rows, capacity, embed_dim, device=device)
         self.count = np.zeros(rows, dtype=np.int64)  # blocks appended since the row's start (host)
         self.device = device
 
-    def append(self, iembs: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor) -> None:
-        """One block for every row: I (N, E) | None, actions (N,), tokens (N, K)."""
+    def append(self, iembs: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor,
+               unlocked: torch.Tensor | None = None) -> None:
+        """One block for every row: I (N, E) | None, actions (N,), tokens (N, K), unlocked (N, A) | None."""
         rows = torch.arange(len(self.count), device=self.device)
         slot = torch.as_tensor(self.count % self.capacity, device=self.device)
         self.actions[rows, slot] = actions
+        if unlocked is not None:
+            self.unlocked[rows, slot] = unlocked
         self.tokens[rows, slot] = tokens
         if self.iembs is not None:
             self.iembs[rows, slot] = iembs.to(self.iembs.dtype)
         self.count += 1
 
     def set_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
-                 tokens: torch.Tensor) -> None:
-        """Restart `rows` with n blocks: I (R, n, E) | None, actions (R, n), tokens (R, n, K)."""
+                 tokens: torch.Tensor, unlocked: torch.Tensor | None = None) -> None:
+        """Restart `rows` with n blocks: I (R, n, E) | None, actions (R, n), tokens (R, n, K), unlocked
+        (R, n, A) | None."""
         n = min(actions.shape[1], self.capacity)
         rows_dev = torch.as_tensor(rows, device=self.device)
         self.actions[rows_dev, :n] = actions[:, -n:] if n else self.actions[rows_dev, :0]
+        if unlocked is not None and n:
+            self.unlocked[rows_dev, :n] = unlocked[:, -n:]
         self.tokens[rows_dev, :n] = tokens[:, -n:] if n else self.tokens[rows_dev, :0]
         if self.iembs is not None and n:
             self.iembs[rows_dev, :n] = iembs[:, -n:].to(self.iembs.dtype)
         self.count[rows] = n
 
     def last(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
-        """The last k blocks of `rows` in order: I (R, k, E) | None, actions (R, k), tokens (R, k, K)."""
+        """The last k blocks of `rows` in order: I (R, k, E) | None, actions (R, k), tokens (R, k, K) (their
+        unlocked bits: `last_unlocked`)."""
         if np.any(self.count[rows] < k):
             raise ValueError(f"BlockHistory: rows {rows} hold fewer than {k} blocks")
         slots = (self.count[rows, None] - k + np.arange(k)) % self.capacity  # (R, k)
@@ -66,6 +80,12 @@ class BlockHistory:
         slots_dev = torch.as_tensor(slots, device=self.device)
         iembs = None if self.iembs is None else self.iembs[rows_dev, slots_dev]
         return iembs, self.actions[rows_dev, slots_dev], self.tokens[rows_dev, slots_dev]
+
+    def last_unlocked(self, rows: np.ndarray, k: int) -> torch.Tensor:
+        """The unlocked bits (R, k, A) of the last k blocks of `rows`, in order."""
+        slots = (self.count[rows, None] - k + np.arange(k)) % self.capacity  # (R, k)
+        rows_dev = torch.as_tensor(rows, device=self.device)[:, None]
+        return self.unlocked[rows_dev, torch.as_tensor(slots, device=self.device)]
 
 
 class BatchedImagination:
@@ -86,7 +106,12 @@ class BatchedImagination:
             raise ValueError(f"window_keep must be in [1, {max_blocks - 2}], got {self.window_keep}")
         self.cache = world_model.new_row_cache(num_rows, device)
         embed_dim = cfg.transformer.embed_dim if self.use_i else None
-        self.history = BlockHistory(num_rows, max_blocks, cfg.tokens_per_frame, embed_dim, device)
+        self.num_achievements = world_model.num_achievements
+        self.history = BlockHistory(num_rows, max_blocks, cfg.tokens_per_frame, embed_dim, device,
+                                    self.num_achievements)
+        self.unlocked = torch.zeros(num_rows, self.num_achievements, dtype=torch.bool, device=device)
+        """(N, A) achievements each row's episode has unlocked (achievement memory; A = 0 without)."""
+        self.last_unlocks = torch.zeros_like(self.unlocked)  # (N, A) what the last step unlocked
         self.frames = torch.zeros(num_rows, 3, 64, 64, device=device)  # current x_t per row
         self.iembs = None if embed_dim is None else torch.zeros(num_rows, embed_dim, device=device)  # I_t
         self.pending_tokens = torch.zeros(num_rows, dtype=torch.long, device=device)  # z^K of the last block
@@ -112,19 +137,23 @@ class BatchedImagination:
         iembs = None
         if self.use_i:
             iembs = in_row_chunks(wm.embed_frame, self._context_chunk(n + 1), frames)  # (R, n+1, E)
-        self._prime_rows(rows, iembs, actions, tokens)
-        self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens)
+        unlocked = contexts.unlocked_bits(self.num_achievements, self.device)  # (R, n+1, A)
+        self._prime_rows(rows, iembs, actions, tokens, unlocked[:, :n])
+        self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens, unlocked[:, :n])
         rows_dev = torch.as_tensor(rows, device=self.device)
+        self.unlocked[rows_dev] = unlocked[:, n]
+        self.last_unlocks[rows_dev] = False
         self.frames[rows_dev] = frames[:, n].to(self.frames.dtype)
         self.pending_tokens[rows_dev] = tokens[:, -1, -1]
         if self.use_i:
             self.iembs[rows_dev] = iembs[:, n].to(self.iembs.dtype)
 
     def _prime_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
-                    tokens: torch.Tensor) -> None:
+                    tokens: torch.Tensor, unlocked: torch.Tensor) -> None:
         """Prime a small cache for `rows` with n blocks, the last one left open, then load it in."""
         scratch = self.world_model.new_cache(len(rows), self.device)
-        self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs, open_block=True)
+        self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs, open_block=True,
+                               unlocked=unlocked if self.num_achievements else None)
         self.cache.load_rows(rows, scratch)
 
     def _slide_full_rows(self) -> None:
@@ -136,7 +165,7 @@ class BatchedImagination:
         if self.use_i:
             current = self.iembs[torch.as_tensor(full, device=self.device)][:, None]  # (R, 1, E)
             iembs = torch.cat([iembs, current], dim=1)
-        self._prime_rows(full, iembs, actions, tokens)
+        self._prime_rows(full, iembs, actions, tokens, self.history.last_unlocked(full, self.window_keep))
         self.reprimes += len(full)
 
     @torch.no_grad()
@@ -149,10 +178,17 @@ class BatchedImagination:
         """
         wm = self.world_model
         self._slide_full_rows()
+        memory = self.num_achievements > 0
         out = wm.step_action(self.cache, actions, last_tokens=self.pending_tokens,
-                             frame_embeddings=self.iembs if self.use_i else None)  # feeds [z^K, I, a]
+                             frame_embeddings=self.iembs if self.use_i else None,
+                             unlocked=self.unlocked if memory else None)  # feeds [z^K, I, a]
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
         rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
+        unlocked_before = self.unlocked
+        if memory:
+            self.last_unlocks = wm.imagined_unlocks(out.logits_unlocks, self.unlocked, generator)  # (N, A)
+            rewards = rewards + self.last_unlocks.sum(-1).to(rewards.dtype)
+            self.unlocked = self.unlocked | self.last_unlocks
         terminated = wm.imagined_terminations(out.logits_ends, generator)  # (N,)
         sample = sample_categorical
         if random_tokens:
@@ -164,7 +200,7 @@ class BatchedImagination:
         tokens = torch.stack(tokens, dim=1)  # (N, K)
         next_frames = in_row_chunks(lambda x, a, z: self.tokenizer.decode_ids(x, a, z, clamp=True),
                                     self.cnn_chunk, self.frames, actions, tokens)  # (N, 3, 64, 64)
-        self.history.append(self.iembs, actions, tokens)
+        self.history.append(self.iembs, actions, tokens, unlocked_before)
         self.pending_tokens = tokens[:, -1]  # z^K closes the block with the next action call
         if self.use_i:
             self.iembs = in_row_chunks(wm.embed_frame, self.cnn_chunk, next_frames).float()  # I_{t+1}; state stays fp32 under autocast

@@ -26,6 +26,9 @@ class StartContexts:
     frames: torch.Tensor  # (S, n+1, 64, 64, 3) uint8
     actions: torch.Tensor  # (S, n) int64
     mask: torch.Tensor  # (S, n+1) bool, False on left padding
+    unlocked: torch.Tensor | None = None
+    """(S, n+1, A) bool: achievements unlocked before each frame's action (`deltasim.data.unlocks`), for world
+    models with achievement memory; None: unknown, read as nothing unlocked."""
 
     def __post_init__(self) -> None:
         s, n1 = self.frames.shape[:2]
@@ -35,6 +38,10 @@ class StartContexts:
         if tuple(self.actions.shape) != (s, n1 - 1) or tuple(self.mask.shape) != (s, n1):
             raise ValueError(f"StartContexts: actions must be {(s, n1 - 1)} and mask {(s, n1)}, got "
                              f"{tuple(self.actions.shape)} and {tuple(self.mask.shape)}")
+        if self.unlocked is not None and (self.unlocked.dtype != torch.bool or self.unlocked.ndim != 3
+                                          or tuple(self.unlocked.shape[:2]) != (s, n1)):
+            raise ValueError(f"StartContexts: unlocked must be bool {(s, n1)} + (A,), got {self.unlocked.dtype} "
+                             f"{tuple(self.unlocked.shape)}")
         if s and not bool(self.mask[:, -1].all()):
             raise ValueError("StartContexts: the last frame of every context must be real (mask True)")
 
@@ -49,21 +56,37 @@ class StartContexts:
     def select(self, index: torch.Tensor | np.ndarray) -> StartContexts:
         """The contexts at `index`."""
         index = torch.as_tensor(index, dtype=torch.long)
-        return StartContexts(self.frames[index], self.actions[index], self.mask[index])
+        unlocked = None if self.unlocked is None else self.unlocked[index]
+        return StartContexts(self.frames[index], self.actions[index], self.mask[index], unlocked)
+
+    def unlocked_bits(self, width: int, device: torch.device | str) -> torch.Tensor:
+        """(S, n+1, width) bool on `device`: `unlocked` (zeros where None or padded; width 0 for a world model
+        without achievement memory, which ignores them); ValueError for another width than the contexts carry."""
+        if self.unlocked is None or width == 0:
+            return torch.zeros(*self.mask.shape, width, dtype=torch.bool, device=device)
+        if self.unlocked.shape[-1] != width:
+            raise ValueError(f"StartContexts: the world model tracks {width} achievements, the contexts "
+                             f"{self.unlocked.shape[-1]}")
+        return (self.unlocked & self.mask.unsqueeze(-1)).to(device)
 
     def float_frames(self, device: torch.device | str) -> torch.Tensor:
         """(S, n+1, 3, 64, 64) float in [0, 1] on `device`."""
         return rearrange(self.frames.to(device), "s t h w c -> s t c h w").float() / 255.0
 
     def to_tensors(self, prefix: str = "start_bank") -> dict[str, torch.Tensor]:
-        """Checkpoint tensors (prefix.frames / .actions / .mask)."""
-        return {f"{prefix}.frames": self.frames, f"{prefix}.actions": self.actions, f"{prefix}.mask": self.mask}
+        """Checkpoint tensors (prefix.frames / .actions / .mask, and .unlocked where known)."""
+        tensors = {f"{prefix}.frames": self.frames, f"{prefix}.actions": self.actions, f"{prefix}.mask": self.mask}
+        if self.unlocked is not None:
+            tensors[f"{prefix}.unlocked"] = self.unlocked
+        return tensors
 
     @classmethod
     def from_tensors(cls, tensors: dict[str, torch.Tensor], prefix: str = "start_bank") -> StartContexts:
         """Inverse of `to_tensors`; KeyError if the bank is absent."""
+        unlocked = tensors.get(f"{prefix}.unlocked")
         return cls(
-            tensors[f"{prefix}.frames"].cpu(), tensors[f"{prefix}.actions"].cpu(), tensors[f"{prefix}.mask"].cpu()
+            tensors[f"{prefix}.frames"].cpu(), tensors[f"{prefix}.actions"].cpu(), tensors[f"{prefix}.mask"].cpu(),
+            None if unlocked is None else unlocked.cpu(),
         )
 
 
@@ -105,7 +128,8 @@ class StoreStarts:
         batch = self.sampler.sample(self.component, num, self.burn_in + 1, pad="left",
                                     update_counts=self.update_counts)
         frames = rearrange(batch.frames, "b t c h w -> b t h w c").contiguous()
-        return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask)
+        unlocked = batch.unlocked if bool(batch.unlocks_known.all()) else None
+        return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask, unlocked)
 
 
 def make_start_bank(store: EpisodeStore, num: int = 32, burn_in: int = 5, seed: int = 0,

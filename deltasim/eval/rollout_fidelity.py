@@ -20,6 +20,7 @@ from gymnasium.vector import AutoresetMode
 from PIL import Image
 
 from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits
 from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.starts import StartBank, StartContexts
 
@@ -41,6 +42,8 @@ class RealSegments:
     terminated: torch.Tensor  # (S, n+H) bool; transition j -> j+1 ends the episode by death
     valid: torch.Tensor  # (S, n+1+H) bool; False past the episode's last frame
     burn_in: int
+    unlocked: torch.Tensor | None = None  # (S, n+1, A) bool achievements unlocked before each context frame's
+    # action, where the store records unlock steps (read by world models with achievement memory)
 
     @property
     def horizon(self) -> int:
@@ -51,7 +54,7 @@ class RealSegments:
         """The real burn-in contexts (n transitions, n + 1 frames) the dream starts from."""
         n = self.burn_in
         return StartContexts(self.frames[:, : n + 1].contiguous(), self.actions[:, :n].contiguous(),
-                             torch.ones(len(self.frames), n + 1, dtype=torch.bool))
+                             torch.ones(len(self.frames), n + 1, dtype=torch.bool), self.unlocked)
 
 
 def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, horizon: int,
@@ -72,6 +75,8 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
     rewards = torch.zeros(num, t_total - 1)
     terminated = torch.zeros(num, t_total - 1, dtype=torch.bool)
     valid = torch.zeros(num, t_total, dtype=torch.bool)
+    unlocked = torch.zeros(num, burn_in + 1, NUM_ACHIEVEMENTS, dtype=torch.bool)
+    known = True
     for s, e in enumerate(picks):
         start = int(rng.integers(0, room[e]))  # first context frame
         stop = min(start + t_total, int(lengths[e]))
@@ -84,7 +89,11 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
         actions[s, :k] = torch.from_numpy(data["actions"][:k].astype(np.int64))
         rewards[s, :k] = torch.from_numpy(data["rewards"][:k].astype(np.float32))
         terminated[s, :k] = torch.from_numpy(data["terminated"][:k].astype(bool))
-    return RealSegments(frames, actions, rewards, terminated, valid, burn_in)
+        steps = store.info(int(ids[e])).unlock_steps
+        known = known and steps is not None
+        if steps is not None:
+            unlocked[s] = torch.from_numpy(segment_bits(steps, start, burn_in + 1)[0])
+    return RealSegments(frames, actions, rewards, terminated, valid, burn_in, unlocked if known else None)
 
 
 def mean_frame(store: EpisodeStore, split: str = "train", num: int = 2000, seed: int = 0) -> torch.Tensor:

@@ -102,3 +102,12 @@ def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
                           generator: torch.Generator | None = None) -> torch.Tensor:
     """Terminations of imagined steps, logits (..., 2) -> (...) bool, sampled from the calibrated head."""
     return sample_categorical(calibrated_end_logits(config, logits), generator).bool()
+
+
+def imagined_unlocks(logits: torch.Tensor, unlocked: torch.Tensor,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+    """Unlocks of imagined steps (achievement memory): each achievement not in `unlocked` (..., A) bool is
+    unlocked with probability sigmoid(logit) (..., A); one already unlocked never is. -> (..., A) bool."""
+    p = torch.sigmoid(logits.float())
+    draws = torch.rand(p.shape, generator=generator, device=p.device)
+    return (draws < p) & ~unlocked

@@ -9,7 +9,8 @@ so a context must always start at a block boundary.
 Heads (Linear -> ReLU -> Linear on selected positions): the Δ-token head reads the action and the
 first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction inside the block); the
 reward head (two-hot over symlog, or 3 sign classes) and the termination head (2 classes) read the
-action position.
+action position. With achievement memory (`num_achievements` > 0) the action token also carries an embedding
+of the achievements unlocked so far, and an unlock head (one logit per achievement) reads the action position.
 
 Training losses and their masks live in `world_model_loss.py` (`_canonical_padding` here makes padding
 canonical at the input), the reward-head readouts in `reward_readout.py` and the incremental decoding
@@ -39,6 +40,8 @@ from deltasim.models.world_model_loss import WorldModelLosses, world_model_losse
 
 FRAME_SHAPE = (3, 64, 64)
 """(channels, height, width) of an observation frame."""
+UNLOCK_PRIOR_LOGIT = -6.0
+"""Initial bias of the unlock head (achievement memory): P(unlock) = 0.25% per achievement and step."""
 
 
 @dataclass
@@ -49,6 +52,7 @@ class WorldModelOutput:
     logits_tokens: torch.Tensor  # (B, T, K, vocab): block t predicts z^1..z^K of transition t -> t+1
     logits_rewards: torch.Tensor  # (B, T, reward_bins)
     logits_ends: torch.Tensor  # (B, T, 2)
+    logits_unlocks: torch.Tensor | None = None  # (B, T, A) with achievement memory, else None
 
 
 def make_head(embed_dim: int, out_dim: int) -> nn.Sequential:
@@ -84,8 +88,16 @@ class WorldModel(nn.Module):
         self.head_tokens = make_head(e, config.vocab_size)
         self.head_rewards = make_head(e, reward_readout.reward_head_size(config))
         self.head_ends = make_head(e, 2)
+        if config.num_achievements < 0:
+            raise ValueError(f"WorldModelConfig.num_achievements must be >= 0, got {config.num_achievements}")
+        self.num_achievements = config.num_achievements
+        if self.num_achievements:
+            self.unlocked_embedding = nn.Linear(self.num_achievements, e, bias=False)
+            self.head_unlocks = make_head(e, self.num_achievements)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
+        if self.num_achievements:  # prior: an unlock is rare (~1 in 400 achievement-steps of Crafter data)
+            nn.init.constant_(self.head_unlocks[-1].bias, UNLOCK_PRIOR_LOGIT)
         self.set_gain_floor(config.imagined_gain_floor)
 
     def set_gain_floor(self, floor: float) -> None:
@@ -109,11 +121,28 @@ class WorldModel(nn.Module):
         z = self.frame_norm(rearrange(z, "n c h w -> n (h w c)"))  # (N, E)
         return z.reshape(*lead, -1)
 
+    def embed_actions(self, actions: torch.Tensor, unlocked: torch.Tensor | None = None) -> torch.Tensor:
+        """Action tokens (...) -> (..., E); with achievement memory plus the embedding of `unlocked` (..., A)
+        bool, the achievements unlocked before the action (None: none unlocked)."""
+        emb = self.action_embedding(actions)
+        if unlocked is None or not self.num_achievements:
+            return emb
+        if tuple(unlocked.shape) != (*actions.shape, self.num_achievements):
+            raise ValueError(f"WorldModel: unlocked must be {(*actions.shape, self.num_achievements)} bool, got "
+                             f"{tuple(unlocked.shape)}")
+        return emb + self.unlocked_embedding(unlocked.to(emb.dtype))
+
+    def unlock_logits(self, hidden: torch.Tensor) -> torch.Tensor | None:
+        """The unlock head on action-position states (..., E) -> (..., A); None without achievement memory."""
+        return self.head_unlocks(hidden) if self.num_achievements else None
+
     def _blocks(
-        self, frame_emb: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor
+        self, frame_emb: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor,
+        unlocked: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Interleave T blocks: I (B,T,E) | None, actions (B,T), tokens (B,T,K) -> (B, T * tpb, E)."""
-        parts = [self.action_embedding(actions).unsqueeze(2), self.token_embedding(tokens)]  # (B,T,1|K,E)
+        """Interleave T blocks: I (B,T,E) | None, actions (B,T), tokens (B,T,K), unlocked (B,T,A) | None
+        -> (B, T * tpb, E)."""
+        parts = [self.embed_actions(actions, unlocked).unsqueeze(2), self.token_embedding(tokens)]  # (B,T,1|K,E)
         if frame_emb is not None:
             parts.insert(0, frame_emb.unsqueeze(2))
         return rearrange(torch.cat(parts, dim=2), "b t n e -> b (t n) e")
@@ -161,15 +190,17 @@ class WorldModel(nn.Module):
         actions: torch.Tensor,
         tokens: torch.Tensor,
         cache: KVCache | None = None,
+        unlocked: torch.Tensor | None = None,
     ) -> WorldModelOutput:
         """One pass over T whole blocks: frames (B,T,3,64,64) (None without I-tokens), actions (B,T),
-        tokens (B,T,K) (the last block's are padding when unknown). A cache must sit at a block boundary."""
+        tokens (B,T,K) (the last block's are padding when unknown), unlocked (B,T,A) bool with achievement
+        memory (None: nothing unlocked). A cache must sit at a block boundary."""
         num_blocks = actions.shape[1] if actions.ndim == 2 else -1
         self._check_blocks(actions, tokens, num_blocks)
         if cache is not None and cache.length % self.tokens_per_block != 0:
             raise ValueError(f"WorldModel.forward: cache length {cache.length} is not at a block boundary")
         hidden = self.forward_embeddings(
-            self._blocks(self._frame_embeddings(frames, None, num_blocks), actions, tokens), cache
+            self._blocks(self._frame_embeddings(frames, None, num_blocks), actions, tokens, unlocked), cache
         )
         h = rearrange(hidden, "b (t n) e -> b t n e", n=self.tokens_per_block)
         off, k = self.action_offset, self.num_tokens
@@ -179,6 +210,7 @@ class WorldModel(nn.Module):
             logits_tokens=self.head_tokens(h[:, :, off : off + k]),  # positions a, z^1..z^{K-1}
             logits_rewards=self.head_rewards(h_action),
             logits_ends=self.head_ends(h_action),
+            logits_unlocks=self.unlock_logits(h_action),
         )
 
     @staticmethod
@@ -201,9 +233,11 @@ class WorldModel(nn.Module):
         terminated: torch.Tensor,
         mask: torch.Tensor,
         tokens: torch.Tensor,
+        unlocked: torch.Tensor | None = None,
+        unlocks: torch.Tensor | None = None,
     ) -> WorldModelLosses:
         """Losses on a batch of segments; see `world_model_loss.world_model_losses` (same arguments)."""
-        return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens)
+        return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens, unlocked, unlocks)
 
     # ----------------------------------------------------------------- rewards (see reward_readout.py)
     def reward_cross_entropy(self, logits: torch.Tensor, rewards: torch.Tensor) -> torch.Tensor:
@@ -221,6 +255,11 @@ class WorldModel(nn.Module):
     def imagined_terminations(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """Terminations of imagined steps, sampled from the calibrated end head: (..., 2) -> (...) bool."""
         return reward_readout.imagined_terminations(self.config, logits, generator)
+
+    def imagined_unlocks(self, logits: torch.Tensor, unlocked: torch.Tensor,
+                         generator: torch.Generator | None = None) -> torch.Tensor:
+        """Achievements an imagined step unlocks, sampled among those not in `unlocked`: (..., A) -> (...,A) bool."""
+        return reward_readout.imagined_unlocks(logits, unlocked, generator)
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(
@@ -245,10 +284,11 @@ class WorldModel(nn.Module):
         mask: torch.Tensor | None = None,
         frame_embeddings: torch.Tensor | None = None,
         open_block: bool = False,
+        unlocked: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Reset `cache` and feed [I_0, a_0, z_1, ..., I_n] (or stop before z^K_n with `open_block`):
         hidden states (B, L, E); see `world_model_decoding.prime` (same arguments)."""
-        return decoding.prime(self, cache, frames, actions, tokens, mask, frame_embeddings, open_block)
+        return decoding.prime(self, cache, frames, actions, tokens, mask, frame_embeddings, open_block, unlocked)
 
     @torch.no_grad()
     def step_action(
@@ -258,10 +298,11 @@ class WorldModel(nn.Module):
         frames: torch.Tensor | None = None,
         last_tokens: torch.Tensor | None = None,
         frame_embeddings: torch.Tensor | None = None,
+        unlocked: torch.Tensor | None = None,
     ) -> ActionStepOutput:
         """Feed [z^K?, I-token?, a] (B,) and read the action position's heads; see
         `world_model_decoding.step_action` (same arguments)."""
-        return decoding.step_action(self, cache, actions, frames, last_tokens, frame_embeddings)
+        return decoding.step_action(self, cache, actions, frames, last_tokens, frame_embeddings, unlocked)
 
     @torch.no_grad()
     def step_token(self, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:

@@ -36,6 +36,7 @@ class ActionStepOutput:
     logits_rewards: torch.Tensor  # (B, reward_bins)
     logits_ends: torch.Tensor  # (B, 2)
     logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
+    logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory, else None
 
 
 @torch.no_grad()
@@ -48,6 +49,7 @@ def prime(
     mask: torch.Tensor | None = None,
     frame_embeddings: torch.Tensor | None = None,
     open_block: bool = False,
+    unlocked: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
 
@@ -55,7 +57,8 @@ def prime(
     without I-tokens), actions (B, n), tokens (B, n, K). An optional mask (B, n+1) of real frames
     makes padding canonical exactly as in training. `open_block=True` (n >= 1) stops before z^K_n and
     I_n: the cache ends where a step's K-1 `step_token` calls leave it, and the next `step_action`
-    feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step.
+    feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step. With
+    achievement memory, `unlocked` (B, n, A) bool are the achievements unlocked before each action.
     Returns the hidden states (B, L, E).
     """
     cache.reset()
@@ -70,7 +73,7 @@ def prime(
             raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
         frames, actions, tokens = model._canonical_padding(frames, actions, tokens, mask)
     frame_emb = model._frame_embeddings(frames, frame_embeddings, n + 1)  # (B, n+1, E) | None
-    embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens)
+    embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens, unlocked)
     if open_block:
         embeddings = embeddings[:, :-1]  # hold back z^K_n (and I_n, never appended)
     elif frame_emb is not None:
@@ -88,13 +91,14 @@ def step_action(
     frames: torch.Tensor | None = None,
     last_tokens: torch.Tensor | None = None,
     frame_embeddings: torch.Tensor | None = None,
+    unlocked: torch.Tensor | None = None,
 ) -> ActionStepOutput:
     """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads.
 
     What must come before the action depends on where the cache stands: right after `prime` (or an
     I-token) nothing; after the previous step's K-1 `step_token` calls, `last_tokens` (its sampled
     z^K) and the new frame (`frames` (B,3,64,64) or `frame_embeddings` (B,E)); on an empty cache
-    the frame alone.
+    the frame alone. With achievement memory, `unlocked` (B, A) bool are those unlocked before the action.
     """
     pos, off, tpb = cache.length % model.tokens_per_block, model.action_offset, model.tokens_per_block
     need_last = pos == tpb - 1 and pos != off
@@ -112,13 +116,14 @@ def step_action(
         parts.append(model.token_embedding(last_tokens))  # (B, E)
     if need_frame:
         parts.append(model.embed_frame(frames) if frame_embeddings is None else frame_embeddings)
-    parts.append(model.action_embedding(actions))
+    parts.append(model.embed_actions(actions, unlocked))
     hidden = model.forward_embeddings(torch.stack(parts, dim=1), cache)[:, -1]  # (B, E)
     return ActionStepOutput(
         hidden=hidden,
         logits_rewards=model.head_rewards(hidden),
         logits_ends=model.head_ends(hidden),
         logits_token=model.head_tokens(hidden),
+        logits_unlocks=model.unlock_logits(hidden),
     )
 
 

@@ -7,6 +7,11 @@ on the last real frame of a segment cut mid-episode). Padding is made canonical 
 total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends), where the reward
 and termination CEs are means weighted by `reward_event_weight` at nonzero rewards and `end_event_weight` at
 episode ends (1 and 1: the paper's plain means).
+
+With achievement memory (`num_achievements` > 0) the model also gets `unlocked` (achievements unlocked before
+each action) and learns `unlocks` (those the action unlocks): the unlock term is unlocks_weight * the BCE summed
+over the achievements not yet unlocked (one already unlocked cannot unlock again) and averaged over real
+steps, and the reward head's target becomes r - (number of unlocks), the rest of the reward.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ class WorldModelLosses:
     rewards: torch.Tensor
     ends: torch.Tensor
     metrics: dict[str, torch.Tensor]
+    unlocks: torch.Tensor | None = None
 
 
 def world_model_losses(
@@ -41,12 +47,15 @@ def world_model_losses(
     terminated: torch.Tensor,
     mask: torch.Tensor,
     tokens: torch.Tensor,
+    unlocked: torch.Tensor | None = None,
+    unlocks: torch.Tensor | None = None,
 ) -> WorldModelLosses:
     """Losses on a batch of segments.
 
     frames (B,T,3,64,64) float in [0,1] (None without I-tokens), actions (B,T) int64, rewards (B,T)
     float, terminated (B,T) bool, mask (B,T) bool (True on real frames), tokens (B,T-1,K) int64 from
-    the frozen tokenizer. Metrics are detached scalar tensors (no device sync).
+    the frozen tokenizer; with achievement memory unlocked and unlocks (B,T,A) bool (both required).
+    Metrics are detached scalar tensors (no device sync).
     """
     b, t = actions.shape if actions.ndim == 2 else (-1, -1)
     for name, x in (("rewards", rewards), ("terminated", terminated), ("mask", mask)):
@@ -59,10 +68,22 @@ def world_model_losses(
             f"world_model_losses: tokens must be {(b, t - 1, model.num_tokens)}, "
             f"got {tuple(tokens.shape)}"
         )
+    memory = model.num_achievements > 0
+    if memory:
+        shape = (b, t, model.num_achievements)
+        if unlocked is None or unlocks is None:
+            raise ValueError("world_model_losses: this world model has achievement memory (num_achievements > 0): "
+                             "pass unlocked and unlocks (a store whose episodes record unlock steps)")
+        if tuple(unlocked.shape) != shape or tuple(unlocks.shape) != shape:
+            raise ValueError(f"world_model_losses: unlocked and unlocks must be {shape}, got "
+                             f"{tuple(unlocked.shape)} and {tuple(unlocks.shape)}")
+        unlocked = unlocked & mask.unsqueeze(-1)  # canonical padding: nothing unlocked on padded steps
+        unlocks = unlocks & mask.unsqueeze(-1)
+        rewards = rewards - unlocks.sum(-1).to(rewards.dtype)  # the reward head learns the rest
     frames_in = frames if model.config.use_i_tokens else None
     frames_in, actions_in, tokens_in = model._canonical_padding(frames_in, actions, tokens, mask)
     tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
-    out = model(frames_in, actions_in, tokens_in)
+    out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None)
 
     valid_latents = (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
     valid_frames = mask.float()  # (B, T)
@@ -88,6 +109,12 @@ def world_model_losses(
         c.rewards_weight * reward_ce,
         c.ends_weight * end_ce,
     )
+    unlock_loss = None
+    if memory:
+        open_ = (~unlocked).float() * valid_frames.unsqueeze(-1)  # (B, T, A) achievements still to unlock
+        bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), unlocks.float(), reduction="none")
+        unlock_bce = (bce * open_).sum() / valid_frames.sum().clamp(min=1.0)
+        unlock_loss = c.unlocks_weight * unlock_bce
     with torch.no_grad():
         metrics = {
             "latent_ce": latent_ce.detach(),
@@ -99,4 +126,9 @@ def world_model_losses(
             "end_ce": end_ce.detach(),
             "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
         }
-    return WorldModelLosses(latents + rewards_loss + ends, latents, rewards_loss, ends, metrics)
+        if memory:
+            metrics["unlock_bce"] = unlock_bce.detach()
+            hits = (out.logits_unlocks > 0) & unlocks  # (B, T, A)
+            metrics["unlock_recall"] = hits.sum().float() / unlocks.sum().clamp(min=1).float()
+    total = latents + rewards_loss + ends + (unlock_loss if memory else 0.0)
+    return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss)

@@ -134,6 +134,14 @@ class WorldModelTrainer(ComponentTrainer):
             self.tokenizer.eval()
             with torch.no_grad():
                 tokens = self.tokenizer.burn_in(frames, batch.actions[:, :-1])  # (B, T-1, K)
+        unlocked = unlocks = None
+        if self.module.num_achievements:
+            if not bool(batch.unlocks_known.all()):
+                raise ValueError(
+                    "this world model has achievement memory (num_achievements > 0) but the store's episodes "
+                    f"{batch.episode_ids[~batch.unlocks_known].tolist()} record no unlock steps: collect the data "
+                    "again with this version of deltasim (or train with num_achievements = 0)")
+            unlocked, unlocks = batch.unlocked, batch.unlocks
         return self.module.compute_loss(
-            frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens
+            frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens, unlocked, unlocks
         )

@@ -25,6 +25,7 @@ from deltasim.data.collector import Collector
 from deltasim.data.policies import EpsilonGreedy, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import require_unlock_steps
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
 from deltasim.eval.real_eval import evaluate_policy
@@ -65,6 +66,8 @@ class DynaLoop:
             copied = seed_store(self.store, opts.init_store, "train", progress=opts.progress)
             if copied:
                 print(f"seeded {self.store.root} with {copied} episodes of {opts.init_store}")
+        if self.config.world_model.num_achievements:
+            require_unlock_steps(self.store, "train")  # the loop's own collection records them
         self.warm = opts.init_from is not None
         """Warm-started: epoch 1 is a regular epoch (agent's policy, per-epoch budgets, counts updated)."""
         self.components = build_components(cfg).to(self.device)

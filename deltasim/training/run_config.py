@@ -17,6 +17,7 @@ from typing import Literal
 from deltasim.checkpoint import load_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.data import store_marker
+from deltasim.data.unlocks import NUM_ACHIEVEMENTS
 from deltasim.envs import make_real_env
 from deltasim.training.optim import resolve_device
 
@@ -68,6 +69,10 @@ class TrainAgentConfig:
     imagined_gain_floor: float | None = None
     """Dream override: imagined positive rewards below this are paid as 0 (`WorldModelConfig.imagined_gain_floor`;
     presets: 0, the paper's mean reward)."""
+    achievement_memory: bool = False
+    """Crafter, beyond the paper: the world model tracks the achievements unlocked so far, so the dream pays each
+    unlock once per episode (`WorldModelConfig.num_achievements` = 22; with --init-from a checkpoint without it,
+    its world model gains a fresh memory)."""
     init_from: Path | None = None
     """Warm start from this checkpoint: its model config (instead of a preset) and its tokenizer, world-model
     and (native agent) actor-critic weights. Every epoch, the first included, then collects with the agent and
@@ -184,5 +189,9 @@ def resolve_run(
         config.dyna.epochs = options.epochs
     if options.env_length is not None:
         config.dyna.env_length = options.env_length
+    if options.achievement_memory:
+        if options.env != "crafter":
+            raise ValueError(f"--achievement-memory is for Crafter, not {options.env!r}")
+        config.world_model.num_achievements = NUM_ACHIEVEMENTS
     apply_budget(options, config)
     return dataclasses.replace(options, run_dir=run_dir), config, run_dir, False

@@ -1,7 +1,9 @@
 """Warm starts: a run that begins from a checkpoint's weights and from another store's episodes.
 
 `load_weights` copies named components of a checkpoint into freshly built models (strict names and shapes, a
-tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. `seed_store` copies the
+tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. A world model without
+achievement memory may start one with it: its tensors are copied, the memory's new ones keep their fresh init with
+the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did. `seed_store` copies the
 complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
 run killed mid-copy redoes it on resume instead of training on part of the data.
 """
@@ -15,11 +17,13 @@ from pathlib import Path
 from torch import nn
 from tqdm.auto import tqdm
 
-from deltasim.checkpoint import CheckpointError, load_checkpoint
+from deltasim.checkpoint import CheckpointError, load_checkpoint, load_state_strict
 from deltasim.config import DeltaIrisConfig
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.store import EpisodeStore
 
+MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
+"""Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
 SEEDED_MARKER = "seeded_from.json"
 """File in a store's root written once `seed_store` has copied every episode: the source path and the frames
 and episodes copied."""
@@ -50,7 +54,14 @@ def load_weights(
             f"{path}: holds a {ckpt.config.tokenizer.kind!r} tokenizer, this run builds {config.tokenizer.kind!r}"
         )
     for name in components:
-        ckpt.load_into(name, modules[name])
+        module = modules[name]
+        memory_keys = [k for k in module.state_dict() if k.startswith(MEMORY_PREFIXES)]
+        if name == "world_model" and memory_keys and ckpt.config.world_model.num_achievements == 0:
+            state = {**ckpt.state_dict(name), **{k: v for k, v in module.state_dict().items() if k in memory_keys}}
+            state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
+            load_state_strict(module, state, f"{path} [{name}] + fresh achievement memory")
+        else:
+            ckpt.load_into(name, module)
     return components
 
 

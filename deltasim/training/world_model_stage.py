@@ -21,6 +21,7 @@ from deltasim.checkpoint import save_checkpoint
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import require_unlock_steps
 from deltasim.dream.starts import StartContexts, make_start_bank
 from deltasim.eval.rollout_fidelity import (
     RealSegments,
@@ -59,6 +60,9 @@ class WorldModelStage:
         self.store = EpisodeStore.open(stage.data)
         self.store.require_intact()  # reads every episode once: never train on flipped bytes
         self.config = resolve_model_config(stage, self.store.env_id, self.device)
+        if self.config.world_model.num_achievements:
+            for split in ("train", "test"):  # the held-out losses read the test split's unlocks too
+                require_unlock_steps(self.store, split)
         torch.manual_seed(stage.seed)
         self.components: WorldModelComponents = build_components(self.config).to(self.device)
         if stage.init_from is not None:

@@ -9,6 +9,7 @@ from typing import Literal
 import torch
 
 from deltasim.config import DeltaIrisConfig, make_config
+from deltasim.data.unlocks import NUM_ACHIEVEMENTS
 from deltasim.envs import make_real_env
 
 
@@ -34,6 +35,10 @@ class WorldModelStageConfig:
     """Tokens per frame of the IRIS ablation (16 or 64)."""
     use_i_tokens: bool = True
     """False: the world-model ablation without I-tokens."""
+    achievement_memory: bool = False
+    """Crafter, beyond the paper: the world model is told the achievements unlocked so far and predicts which ones
+    each action unlocks, so its dream pays each unlock once per episode (`WorldModelConfig.num_achievements`);
+    needs a store whose episodes record unlock steps."""
     eval_every: int = 250
     """Updates between held-out evaluations and saved training states."""
     eval_batches: int = 4
@@ -92,4 +97,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     if stage.tokenizer_kind == "iris":
         config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
     config.world_model.use_i_tokens = stage.use_i_tokens
+    if stage.achievement_memory:
+        if env_id != "crafter":
+            raise ValueError(f"--achievement-memory is for Crafter stores, this one is {env_id!r}")
+        config.world_model.num_achievements = NUM_ACHIEVEMENTS
     return config

@@ -1,0 +1,65 @@
+"""Crafter's achievement unlocks per step: what an achievement-aware world model sees and predicts.
+
+Crafter pays +1 the first time each of its 22 achievements is unlocked in an episode (and 0.1 per health point
+gained or lost), so its reward is a function of the set unlocked so far. An episode records that set compactly
+as `unlock_steps`: achievement name -> the step t whose action a_t first unlocked it (`Episode.unlock_steps`,
+written by the collector). From it, for any segment of the episode:
+
+    unlocked[t, a] = unlock_steps[a] < t      (known when frame t is seen, before action t)
+    unlocks[t, a]  = unlock_steps[a] == t     (unlocked by action t: part of the reward r_t)
+
+so r_t - unlocks[t].sum() is the health part of the reward. Achievements are indexed in the order of
+`ACHIEVEMENTS` (sorted names, the order of the env's `info["achievements_vector"]`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from deltasim.eval.crafter_score import ACHIEVEMENTS
+
+NUM_ACHIEVEMENTS = len(ACHIEVEMENTS)
+"""22: the width of the unlock bits."""
+NEVER = np.iinfo(np.int64).max
+"""The step of an achievement not unlocked in the episode."""
+
+
+def check_unlock_steps(unlock_steps: dict[str, int], length: int) -> None:
+    """ValueError unless every name is a Crafter achievement and every step is in [0, length)."""
+    for name, step in unlock_steps.items():
+        if name not in ACHIEVEMENTS:
+            raise ValueError(f"unlock_steps: {name!r} is not a Crafter achievement")
+        if not (isinstance(step, int | np.integer) and 0 <= int(step) < length):
+            raise ValueError(f"unlock_steps[{name!r}] = {step!r} is not a step of an episode of {length} steps")
+
+
+def new_unlocks(before: np.ndarray, after: np.ndarray) -> list[str]:
+    """Names whose count went from 0 to > 0 between two `achievements_vector`s (22,)."""
+    return [ACHIEVEMENTS[i] for i in np.flatnonzero((np.asarray(before) <= 0) & (np.asarray(after) > 0))]
+
+
+def step_vector(unlock_steps: dict[str, int]) -> np.ndarray:
+    """(22,) int64: the unlock step of each achievement, `NEVER` where it was not unlocked."""
+    steps = np.full(NUM_ACHIEVEMENTS, NEVER, dtype=np.int64)
+    for name, step in unlock_steps.items():
+        steps[ACHIEVEMENTS.index(name)] = int(step)
+    return steps
+
+
+def segment_bits(unlock_steps: dict[str, int], start: int, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """(unlocked, unlocks), each (length, 22) bool, for episode steps start .. start + length - 1 (steps
+    outside the episode get whatever the formulas give; the caller masks them)."""
+    steps = step_vector(unlock_steps)[None, :]  # (1, A)
+    t = np.arange(start, start + length, dtype=np.int64)[:, None]  # (L, 1)
+    return steps < t, steps == t
+
+
+def require_unlock_steps(store, split: str = "train") -> None:
+    """ValueError unless every episode of `split` in `store` (an `EpisodeStore`) records its unlock steps."""
+    ids, _ = store.episode_lengths(split)
+    missing = [int(i) for i in ids if store.info(int(i)).unlock_steps is None]
+    if missing:
+        raise ValueError(
+            f"{store.root}: {len(missing)} of {len(ids)} {split!r} episodes (e.g. {missing[:3]}) record no unlock "
+            "steps, which a world model with achievement memory learns from; collect them again with this version "
+            "of deltasim (`python -m deltasim collect`), or train without --achievement-memory")
