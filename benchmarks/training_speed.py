@@ -1,14 +1,16 @@
 """Update throughput of the three trainers: samples/s, GFLOP/s and share of the same run's fp32 peak.
 
     .venv/bin/python benchmarks/training_speed.py --store runs/store [--presets cpu] [--threads 2] [--repeats 3]
-        [--out benchmarks/results/training_speed.json]
+        [--batch B T] [--trainers tokenizer world_model actor_critic] [--out benchmarks/results/training_speed.json]
 
 For each preset: the tokenizer, world-model (with the token cache, as the world-model stage trains it, and
 without) and actor-critic updates on real segments of `--store`, timed as the median of `--repeats` updates
-after one warm-up. FLOPs per update are counted by `torch.utils.flop_counter.FlopCounterMode` (matmuls and
-convolutions, forward and backward); the peak is the faster of a 2048^3 fp32 matmul and a 64-channel
+after one warm-up (wall seconds, and the process's CPU seconds: the unit of the reference timings). FLOPs per
+update are counted by `torch.utils.flop_counter.FlopCounterMode` (matmuls and convolutions, forward and backward); the peak is the faster of a 2048^3 fp32 matmul and a 64-channel
 channels_last 3x3 convolution measured in the same process (`imagination_probes.fp32_mix_kernels`). Run it
-alone on the machine (the load average is recorded).
+alone on the machine (the load average is recorded). `--batch B T` sets the tokenizer's and world model's
+batch to B segments of T frames (the reference code was timed at `paper` sizes with 8 x 21: the `paper` preset's
+own tokenizer batch does not fit in 24 GiB of RAM).
 """
 
 from __future__ import annotations
@@ -38,24 +40,33 @@ from deltasim.training.token_cache import TokenCache
 RESULTS = Path(__file__).parent / "results"
 
 
-def timed(step, repeats: int) -> tuple[float, float]:
-    """(median seconds of `step()` over `repeats` calls after a warm-up, FLOPs of one call)."""
+def timed(step, repeats: int) -> tuple[float, float, float]:
+    """(median wall seconds and median process CPU seconds of `step()` over `repeats` calls after a warm-up,
+    FLOPs of one call)."""
     step()
     with FlopCounterMode(display=False) as counter:
         step()
     flops = counter.get_total_flops()
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         step()
         times.append(time.perf_counter() - start)
-    return statistics.median(times), float(flops)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.median(times), statistics.median(cpu), float(flops)
 
 
-def measure(preset: str, store: EpisodeStore, repeats: int) -> dict:
+TRAINERS = ("tokenizer", "world_model", "actor_critic")
+
+
+def measure(preset: str, store: EpisodeStore, repeats: int, batch: tuple[int, int] | None = None,
+            trainers: tuple[str, ...] = TRAINERS) -> dict:
     """Rows of one preset: per trainer, seconds per update, samples/s and GFLOP/s."""
     torch.manual_seed(0)
     config = make_config(preset)
+    if batch is not None:
+        for optim in (config.tokenizer_optim, config.world_model_optim):
+            optim.batch_size, optim.seq_len = batch
     components = build_components(config)
     device = torch.device("cpu")
     sampler = SegmentSampler(store, "train", alpha=config.sampler.alpha, seed=0)
@@ -65,18 +76,26 @@ def measure(preset: str, store: EpisodeStore, repeats: int) -> dict:
     rows = {}
 
     def row(name: str, step, samples: int, unit: str) -> None:
-        seconds, flops = timed(step, repeats)
-        rows[name] = {"s_per_update": round(seconds, 4), f"{unit}_per_s": round(samples / seconds, 1),
+        seconds, cpu_seconds, flops = timed(step, repeats)
+        rows[name] = {"s_per_update": round(seconds, 4), "cpu_s_per_update": round(cpu_seconds, 4),
+                      f"{unit}_per_s": round(samples / seconds, 1),
                       "gflop_per_update": round(flops / 1e9, 2), "gflops_s": round(flops / seconds / 1e9, 1)}
         print(preset, name, json.dumps(rows[name]), flush=True)
 
-    tok_batch = sampler.sample("tokenizer", tok.batch_size, tok.seq_len)
-    row("tokenizer", lambda: tok_trainer.train_step(tok_batch), tok.batch_size * (tok.seq_len - 1), "transitions")
-    wm_batch = sampler.sample("world_model", wm.batch_size, wm.seq_len)
-    row("world_model_reencoding", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len, "frames")
-    wm_trainer.token_cache = TokenCache(components.tokenizer, store, device)
-    wm_trainer.token_cache.batch_tokens(wm_batch)  # encode these episodes before timing, as in a long run
-    row("world_model_token_cache", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len, "frames")
+    if "tokenizer" in trainers:
+        tok_batch = sampler.sample("tokenizer", tok.batch_size, tok.seq_len)
+        row("tokenizer", lambda: tok_trainer.train_step(tok_batch), tok.batch_size * (tok.seq_len - 1),
+            "transitions")
+    if "world_model" in trainers:
+        wm_batch = sampler.sample("world_model", wm.batch_size, wm.seq_len)
+        row("world_model_reencoding", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len,
+            "frames")
+        wm_trainer.token_cache = TokenCache(components.tokenizer, store, device)
+        wm_trainer.token_cache.batch_tokens(wm_batch)  # encode these episodes before timing, as in a long run
+        row("world_model_token_cache", lambda: wm_trainer.train_step(wm_batch), wm.batch_size * wm.seq_len,
+            "frames")
+    if "actor_critic" not in trainers:
+        return rows
     ac = config.actor_critic
     ac_trainer = ActorCriticTrainer(ActorCritic(ac), components.tokenizer, components.world_model,
                                     StoreStarts(sampler, ac.burn_in), ac, "cpu", seed=0)
@@ -90,18 +109,21 @@ def main() -> None:
     parser.add_argument("--presets", nargs="+", default=["cpu"], choices=["cpu", "paper"])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--batch", type=int, nargs=2, metavar=("B", "T"), default=None)
+    parser.add_argument("--trainers", nargs="+", default=list(TRAINERS), choices=TRAINERS)
     parser.add_argument("--out", type=Path, default=RESULTS / "training_speed.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     store = EpisodeStore.open(args.store)
     before = fp32_mix_kernels(torch.device("cpu"))
-    presets = {preset: measure(preset, store, args.repeats) for preset in args.presets}
+    batch = None if args.batch is None else tuple(args.batch)
+    presets = {preset: measure(preset, store, args.repeats, batch, tuple(args.trainers)) for preset in args.presets}
     after = fp32_mix_kernels(torch.device("cpu"))
     peak = max(*before.values(), *after.values())
     for rows in presets.values():
         for r in rows.values():
             r["share_of_peak"] = round(r["gflops_s"] / peak, 3)
-    result = {"threads": args.threads, "peak_gflops_s": round(peak, 1), "probes": {"before": before, "after": after},
+    result = {"threads": args.threads, "batch": batch, "peak_gflops_s": round(peak, 1), "probes": {"before": before, "after": after},
               "presets": presets, "load_average": [round(x, 2) for x in os.getloadavg()],
               "cpu": platform.processor() or platform.machine()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
