@@ -12,7 +12,11 @@ the real sign, same step; positive split into +1 achievements and +0.1 health), 
 and calibration (predicted reward and P(end) summed over all steps against the real sums). `--raw-readout`
 reads the heads without undoing the training's event weighting (`reward_readout`), as the dream did before
 session 6. Separates what the heads know from what the open-loop dream's divergent futures cost
-(`rollout_fidelity.py`).
+(`rollout_fidelity.py`). With achievement memory the model reads the episode's real unlocked set and a step's
+predicted reward is what the dream pays in expectation: the reward head's mean plus the unlock head's
+probabilities summed over the achievements not yet unlocked. `pay_at_unlocks` / `pay_elsewhere`: that expected
+pay summed over the steps with a real unlock (r > 0.5) and, positive part, over all others (the game pays
+`real_pay_elsewhere` there: health gains).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from einops import rearrange
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import segment_bits
 from deltasim.models.build import build_components
 from deltasim.models.reward_readout import calibrated_end_logits
 from deltasim.training.token_cache import TokenCache
@@ -41,6 +46,7 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
     wm, tokenizer = components.world_model.eval(), components.tokenizer.eval()
     cache = TokenCache(tokenizer, store, "cpu")
     out: dict[str, list] = {"reward": [], "end": [], "pred_reward": [], "pred_end": []}
+    memory = wm.num_achievements > 0
     for episode in store.ids("test"):
         length = store.info(episode).length
         data = store.read(episode, 0, length)
@@ -60,9 +66,15 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
                     source = prev if inputs == "open_loop" else frames[lo + j:lo + j + 1]
                     prev = tokenizer.decode_ids(source, actions[lo + j:lo + j + 1], ids[:, j], clamp=True)
                     seen[j + 1] = prev[0]
-            heads = wm(seen[None], actions[None, lo:hi], ids)
+            unlocked = None
+            if memory:
+                unlocked = torch.from_numpy(segment_bits(store.info(episode).unlock_steps, lo, n)[0])[None]
+            heads = wm(seen[None], actions[None, lo:hi], ids, unlocked=unlocked)
             scored = slice(0 if lo == 0 else WINDOW // 2, n)
-            out["pred_reward"].append(wm.expected_rewards(heads.logits_rewards)[0, scored].numpy())
+            pay = wm.expected_rewards(heads.logits_rewards)
+            if memory:  # + the expected number of unlocks among the achievements still open
+                pay = pay + (torch.sigmoid(heads.logits_unlocks) * ~unlocked).sum(-1)
+            out["pred_reward"].append(pay[0, scored].numpy())
             ends = calibrated_end_logits(wm.config, heads.logits_ends).softmax(-1)[0, :, 1]
             out["pred_end"].append(ends[scored].numpy())
             out["reward"].append(data["rewards"][lo:hi][scored])
@@ -94,6 +106,8 @@ def figures(o: dict[str, np.ndarray]) -> dict[str, float]:
         "reward_sum_positive_predicted": float(pr[pr > 0].sum()), "reward_sum_positive_real": float(r[r > 0].sum()),
         "reward_sum_negative_predicted": float(pr[pr < 0].sum()), "reward_sum_negative_real": float(r[r < 0].sum()),
         "end_sum_predicted": float(pe.sum()), "end_sum_real": float(e.sum()),
+        "pay_at_unlocks": float(pr[r > 0.5].sum()), "pay_elsewhere": float(np.clip(pr[r <= 0.5], 0, None).sum()),
+        "real_pay_elsewhere": float(np.clip(r[r <= 0.5], 0, None).sum()),
     })
     return res
 
