@@ -70,22 +70,23 @@ class BlockHistory:
             self.iembs[rows_dev, :n] = iembs[:, -n:].to(self.iembs.dtype)
         self.count[rows] = n
 
-    def last(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
-        """The last k blocks of `rows` in order: I (R, k, E) | None, actions (R, k), tokens (R, k, K) (their
-        unlocked bits: `last_unlocked`)."""
+    def _slots(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Index tensors (R, 1) rows and (R, k) ring slots of the last k blocks of `rows`, in order."""
         if np.any(self.count[rows] < k):
             raise ValueError(f"BlockHistory: rows {rows} hold fewer than {k} blocks")
         slots = (self.count[rows, None] - k + np.arange(k)) % self.capacity  # (R, k)
-        rows_dev = torch.as_tensor(rows, device=self.device)[:, None]
-        slots_dev = torch.as_tensor(slots, device=self.device)
+        return torch.as_tensor(rows, device=self.device)[:, None], torch.as_tensor(slots, device=self.device)
+
+    def last(self, rows: np.ndarray, k: int) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        """The last k blocks of `rows` in order: I (R, k, E) | None, actions (R, k), tokens (R, k, K) (their
+        unlocked bits: `last_unlocked`)."""
+        rows_dev, slots_dev = self._slots(rows, k)
         iembs = None if self.iembs is None else self.iembs[rows_dev, slots_dev]
         return iembs, self.actions[rows_dev, slots_dev], self.tokens[rows_dev, slots_dev]
 
     def last_unlocked(self, rows: np.ndarray, k: int) -> torch.Tensor:
         """The unlocked bits (R, k, A) of the last k blocks of `rows`, in order."""
-        slots = (self.count[rows, None] - k + np.arange(k)) % self.capacity  # (R, k)
-        rows_dev = torch.as_tensor(rows, device=self.device)[:, None]
-        return self.unlocked[rows_dev, torch.as_tensor(slots, device=self.device)]
+        return self.unlocked[self._slots(rows, k)]
 
 
 class BatchedImagination:
