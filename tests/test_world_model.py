@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from deltasim.config import WorldModelConfig, make_config
+from deltasim.models.block_padding import canonical_padding
 from deltasim.models.world_model import WorldModel
 
 K = 4
@@ -183,6 +184,19 @@ def test_padding_does_not_change_the_loss() -> None:
         change(batch)
         assert not torch.equal(batch[name], base[name])
         torch.testing.assert_close(losses_of(model, batch), ref, rtol=0, atol=1e-6, msg=f"padded {name}")
+
+
+def test_canonical_padding_on_a_constructed_case() -> None:
+    """Padded frames become 0, padded actions 0, and exactly the tokens of transitions with a padded end 0."""
+    mask = torch.tensor([[0, 1, 1, 1], [1, 1, 1, 0]], dtype=torch.bool)  # (B=2, T=4)
+    frames = torch.ones(2, 4, 3, 64, 64)
+    actions = torch.full((2, 3), 5)
+    tokens = torch.full((2, 3, K), 7)
+    f, a, z = canonical_padding(frames, actions, tokens, mask)
+    assert f[:, :, 0, 0, 0].tolist() == [[0, 1, 1, 1], [1, 1, 1, 0]]
+    assert a.tolist() == [[0, 5, 5], [5, 5, 5]]  # the action at a real frame stays, even into padding
+    assert z[:, :, 0].tolist() == [[0, 7, 7], [7, 7, 0]]  # only real -> real transitions keep their tokens
+    assert canonical_padding(None, actions, tokens, mask)[0] is None
 
 
 def test_real_positions_change_the_loss() -> None:

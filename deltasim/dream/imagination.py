@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from deltasim.dream.starts import StartContexts
+from deltasim.models.block_padding import canonical_padding
 from deltasim.models.cnn_inference import in_row_chunks
 from deltasim.models.sampling import sample_categorical
 from deltasim.models.world_model import WorldModel
@@ -134,7 +135,7 @@ class BatchedImagination:
         actions = contexts.actions.to(self.device)  # (R, n)
         mask = contexts.mask.to(self.device)
         tokens = in_row_chunks(self.tokenizer.burn_in, self._context_chunk(n), frames, actions)  # (R, n, K)
-        frames, actions, tokens = wm._canonical_padding(frames, actions, tokens, mask)
+        frames, actions, tokens = canonical_padding(frames, actions, tokens, mask)
         iembs = None
         if self.use_i:
             iembs = in_row_chunks(wm.embed_frame, self._context_chunk(n + 1), frames)  # (R, n+1, E)

@@ -12,8 +12,8 @@ reward head (two-hot over symlog, or 3 sign classes) and the termination head (2
 action position. With achievement memory (`num_achievements` > 0) the action token also carries an embedding
 of the achievements unlocked so far, and an unlock head (one logit per achievement) reads the action position.
 
-Training losses and their masks live in `world_model_loss.py` (`_canonical_padding` here makes padding
-canonical at the input), the reward-head readouts in `reward_readout.py` and the incremental decoding
+Training losses and their masks live in `world_model_loss.py` (padding made canonical at the input by
+`block_padding.py`), the reward-head readouts in `reward_readout.py` and the incremental decoding
 (imagination: `prime`, `step_action`, `step_token` over a cache from `new_cache`) in
 `world_model_decoding.py`; the methods of the same names here delegate to them.
 """
@@ -212,18 +212,6 @@ class WorldModel(nn.Module):
             logits_ends=self.head_ends(h_action),
             logits_unlocks=self.unlock_logits(h_action),
         )
-
-    @staticmethod
-    def _canonical_padding(
-        frames: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor, mask: torch.Tensor
-    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
-        """Zero padded frames, action 0 on padding, token 0 on transitions that are not both real."""
-        valid = mask[:, :-1] & mask[:, 1:]  # (B, n)
-        tokens = tokens.masked_fill(~valid[:, : tokens.shape[1], None], 0)
-        actions = actions.masked_fill(~mask[:, : actions.shape[1]], 0)
-        if frames is not None:
-            frames = frames * rearrange(mask, "b t -> b t 1 1 1").to(frames.dtype)
-        return frames, actions, tokens
 
     def compute_loss(
         self,

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from deltasim.models.block_padding import canonical_padding
 from deltasim.models.kv_cache import KVCache
 
 if TYPE_CHECKING:
@@ -71,7 +72,7 @@ def prime(
             raise ValueError(f"WorldModel.prime: mask must be bool (B, {n + 1}), got {tuple(mask.shape)}")
         if frame_embeddings is not None:
             raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
-        frames, actions, tokens = model._canonical_padding(frames, actions, tokens, mask)
+        frames, actions, tokens = canonical_padding(frames, actions, tokens, mask)
     frame_emb = model._frame_embeddings(frames, frame_embeddings, n + 1)  # (B, n+1, E) | None
     embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens, unlocked)
     if open_block:

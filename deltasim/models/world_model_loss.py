@@ -3,7 +3,7 @@
 Δ-token targets count only where both the source frame t and the target frame t+1 are real; reward and
 termination targets count on every real frame (the reward at t is the one the action at t earned, valid even
 on the last real frame of a segment cut mid-episode). Padding is made canonical at the input
-(`WorldModel._canonical_padding`) so padding content cannot leak into predictions. Weighted terms:
+(`block_padding.canonical_padding`) so padding content cannot leak into predictions. Weighted terms:
 total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends), where the reward
 and termination CEs are means weighted by `reward_event_weight` at nonzero rewards and `end_event_weight` at
 episode ends (1 and 1: the paper's plain means).
@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING
 import torch
 import torch.nn.functional as F
 from einops import rearrange
+
+from deltasim.models.block_padding import canonical_padding
 
 if TYPE_CHECKING:
     from deltasim.models.world_model import WorldModel
@@ -81,7 +83,7 @@ def world_model_losses(
         unlocks = unlocks & mask.unsqueeze(-1)
         rewards = rewards - unlocks.sum(-1).to(rewards.dtype)  # the reward head learns the rest
     frames_in = frames if model.config.use_i_tokens else None
-    frames_in, actions_in, tokens_in = model._canonical_padding(frames_in, actions, tokens, mask)
+    frames_in, actions_in, tokens_in = canonical_padding(frames_in, actions, tokens, mask)
     tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
     out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None)
 
