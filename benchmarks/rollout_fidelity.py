@@ -37,6 +37,12 @@ from deltasim.eval.rollout_fidelity import (
 from deltasim.training.evaluation import heldout_batches, tokenizer_metrics
 
 RESULTS = Path(__file__).parent / "results"
+MEMORY_WARNING = (
+    "Caveat: the world model has achievement memory but this store records no unlock steps, so every dream "
+    "started with nothing unlocked: it may pay again for achievements the real episode had already unlocked "
+    "(imagined unlocks and the summed reward are overstated, and every prediction is conditioned on a wrong "
+    "unlocked set)."
+)
 
 
 def markdown(result: dict) -> str:
@@ -85,6 +91,8 @@ def markdown(result: dict) -> str:
         f"with shuffled tokens; copying the previous frame {tok['l2_copy_previous']:.5f}, the mean frame "
         f"{tok['l2_mean_frame']:.5f}; {100 * tok['codebook_usage']:.1f}% of codes used.",
     ]
+    if result.get("memory_without_unlock_steps"):
+        lines += ["", MEMORY_WARNING]
     return "\n".join(lines) + "\n"
 
 
@@ -110,6 +118,9 @@ def main() -> None:
     segments = sample_segments(store, args.split, args.segments, burn_in, args.horizon, seed=args.seed)
     mean = mean_frame(store, "train", seed=args.seed)
     horizons = tuple(h for h in HORIZONS if h <= args.horizon)
+    memory_without_steps = components.world_model.num_achievements > 0 and segments.unlocked is None
+    if memory_without_steps:
+        print(f"warning: {MEMORY_WARNING}")
     fidelity = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
                                 seed=args.seed)
     greedy = rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons,
@@ -123,7 +134,7 @@ def main() -> None:
     result = {
         "ckpt": str(args.ckpt), "store": str(args.store), "split": args.split,
         "test_episodes": store.num_episodes(args.split), "burn_in": burn_in,
-        "rollout": fidelity.to_json(), "tokenizer": tokenizer,
+        "rollout": fidelity.to_json(), "tokenizer": tokenizer, "memory_without_unlock_steps": memory_without_steps,
         "seconds": round(time.perf_counter() - start, 1), "threads": args.threads,
         "load_average": os.getloadavg(), "cpu": platform.processor() or platform.machine(),
     }
