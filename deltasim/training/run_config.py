@@ -1,8 +1,8 @@
 """The command-line options of `train_agent.py` and how a run's configuration is resolved.
 
 A fresh run takes a preset (chosen from the device unless given) and the overrides; a resumed run reads
-everything back from its `config.json`, so only the device, threads, progress bars and the number of epochs
-can change on resume.
+everything back from its `config.json`, so only the device, threads, progress bars, the number of epochs and
+the budget (and dream / agent) overrides of `BUDGET_FIELDS` can change on resume.
 """
 
 from __future__ import annotations
@@ -62,6 +62,11 @@ class TrainAgentConfig:
     """Budget override: world-model updates in each later epoch (preset cpu: 100)."""
     agent_updates: int | None = None
     """Budget override: actor-critic updates in the dream per epoch (preset cpu: 30)."""
+    agent_batch: int | None = None
+    """Budget override: imagined rollouts per actor-critic update (`ActorCriticConfig.batch_size`; preset cpu: 16,
+    paper: 86)."""
+    entropy_weight: float | None = None
+    """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
     eval_every: int | None = None
     """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
     eval_episodes: int | None = None
@@ -90,6 +95,8 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "world_model_steps_first_epoch": ("world_model_optim", "steps_first_epoch", 0),
     "world_model_steps": ("world_model_optim", "steps_per_epoch", 0),
     "agent_updates": ("actor_critic", "steps_per_epoch", 0),
+    "agent_batch": ("actor_critic", "batch_size", 1),
+    "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "eval_every": ("dyna", "eval_every", 1),
     "eval_episodes": ("dyna", "eval_episodes", 1),
     "imagined_gain_floor": ("world_model", "imagined_gain_floor", 0),
