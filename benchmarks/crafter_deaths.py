@@ -21,15 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from deltasim.data.store import EpisodeStore
-from deltasim.data.unlocks import segment_bits
+from deltasim.data.unlocks import health_changes
 
 RESULTS = Path(__file__).parent / "results"
-
-
-def health_changes(rewards: np.ndarray, unlock_steps: dict[str, int]) -> np.ndarray:
-    """(T,) int: each step's health change, from the rewards and the unlock steps of one episode."""
-    _, unlocks = segment_bits(unlock_steps, 0, len(rewards))  # (T, 22) bool: unlocked by action t
-    return np.rint(10.0 * (rewards - unlocks.sum(axis=1))).astype(np.int64)
 
 
 def death_kind(changes: np.ndarray, window: int) -> str:
@@ -60,7 +54,7 @@ def deaths(store: EpisodeStore, split: str, ids: tuple[int, int] | None, window:
         episode = store.load(episode_id)
         if not bool(np.asarray(episode.terminated).any()):
             continue
-        changes = health_changes(np.asarray(episode.rewards, dtype=np.float64), info.unlock_steps)
+        changes = health_changes(episode.rewards, info.unlock_steps)
         kinds[death_kind(changes, window)] += 1
         lengths.append(len(changes))
         loss_events.append(int((changes < 0).sum()))

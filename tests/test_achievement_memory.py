@@ -17,6 +17,7 @@ from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import (
     ACHIEVEMENTS,
     NUM_ACHIEVEMENTS,
+    health_changes,
     new_unlocks,
     require_unlock_steps,
     segment_bits,
@@ -59,6 +60,14 @@ def test_segment_bits_and_new_unlocks() -> None:
     before, after = np.zeros(A), np.zeros(A)
     after[wood], before[plant], after[plant] = 1, 1, 2
     assert new_unlocks(before, after) == ["collect_wood"]  # a second plant is no unlock
+
+
+def test_health_changes_separate_unlocks_from_health() -> None:
+    """r = unlocks + health change / 10: an unlock with a 7-point hit (r = 0.3) is not a 3-point gain."""
+    rewards = np.array([0.0, -0.2, 1.0 - 0.7, 0.1, 2.0, 1.1], dtype=np.float32)
+    steps = {"collect_wood": 2, "place_plant": 4, "wake_up": 4, "eat_cow": 5}
+    assert health_changes(rewards, steps).tolist() == [0, -2, -7, 1, 0, 1]
+    assert health_changes(rewards, {}).tolist() == [0, -2, 3, 1, 20, 11]  # without the steps it is ambiguous
 
 
 def test_episode_unlock_steps_round_trip_and_validation(tmp_path) -> None:

@@ -63,3 +63,12 @@ def require_unlock_steps(store, split: str = "train") -> None:
             f"{store.root}: {len(missing)} of {len(ids)} {split!r} episodes (e.g. {missing[:3]}) record no unlock "
             "steps, which a world model with achievement memory learns from; collect them again with this version "
             "of deltasim (`python -m deltasim collect`), or train without --achievement-memory")
+
+
+def health_changes(rewards: np.ndarray, unlock_steps: dict[str, int]) -> np.ndarray:
+    """(T,) int64: each step's health change in points, from an episode's rewards (T,) and unlock steps
+    (Crafter: r_t = unlocks_t + health change / 10)."""
+    rewards = np.asarray(rewards, dtype=np.float64)
+    _, unlocks = segment_bits(unlock_steps, 0, len(rewards))  # (T, 22) bool: unlocked by action t
+    return np.rint(10.0 * (rewards - unlocks.sum(axis=1))).astype(np.int64)
+
