@@ -44,6 +44,8 @@ class RealSegments:
     burn_in: int
     unlocked: torch.Tensor | None = None  # (S, n+1, A) bool achievements unlocked before each context frame's
     # action, where the store records unlock steps (read by world models with achievement memory)
+    episode_ids: np.ndarray | None = None  # (S,) int64 store id of each segment's episode
+    first_steps: np.ndarray | None = None  # (S,) int64 episode step of each segment's first context frame
 
     @property
     def horizon(self) -> int:
@@ -77,8 +79,10 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
     valid = torch.zeros(num, t_total, dtype=torch.bool)
     unlocked = torch.zeros(num, burn_in + 1, NUM_ACHIEVEMENTS, dtype=torch.bool)
     known = True
+    first_steps = np.zeros(num, dtype=np.int64)
     for s, e in enumerate(picks):
         start = int(rng.integers(0, room[e]))  # first context frame
+        first_steps[s] = start
         stop = min(start + t_total, int(lengths[e]))
         data = store.read(int(ids[e]), start, stop)
         m = stop - start
@@ -93,7 +97,8 @@ def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, hor
         known = known and steps is not None
         if steps is not None:
             unlocked[s] = torch.from_numpy(segment_bits(steps, start, burn_in + 1)[0])
-    return RealSegments(frames, actions, rewards, terminated, valid, burn_in, unlocked if known else None)
+    return RealSegments(frames, actions, rewards, terminated, valid, burn_in, unlocked if known else None,
+                        np.asarray(ids)[picks].astype(np.int64), first_steps)
 
 
 def mean_frame(store: EpisodeStore, split: str = "train", num: int = 2000, seed: int = 0) -> torch.Tensor:
