@@ -104,6 +104,9 @@ def test_real_segments_from_a_store_and_a_real_tiny_dream(crafter_store, tiny_ck
     assert bool(segments.valid[:, :3].all())  # the burn-in and the last context frame are always real
     again = sample_segments(store, "test", num=6, burn_in=2, horizon=5, seed=0)
     assert torch.equal(again.frames, segments.frames)  # reproducible for a seed
+    for s, (episode_id, first) in enumerate(zip(segments.episode_ids, segments.first_steps, strict=True)):
+        data = store.read(int(episode_id), int(first), int(first) + 3)  # where each segment came from
+        assert np.array_equal(data["frames"], segments.frames[s, :3].numpy())
     mean = mean_frame(store, "train", num=50)
     assert mean.shape == (64, 64, 3) and 0.0 < float(mean.mean()) < 1.0
     components = load_components(load_checkpoint(tiny_ckpt), "cpu")
