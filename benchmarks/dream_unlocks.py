@@ -15,7 +15,8 @@ counted up to the first end and per achievement:
 
 If the agent collected the store's episodes, `real` is what it earns in the game from those starts and
 `dream_agent` what its dream pays it; the gap by achievement is where the dream teaches something the game does
-not pay (the "imagined / real reward per step" of a Dyna run, broken down).
+not pay (the "imagined / real reward per step" of a Dyna run, broken down). The summed reward per 100 episodes and
+its health part (reward minus unlocks) are reported beside the unlocks.
 """
 
 from __future__ import annotations
@@ -37,9 +38,10 @@ from deltasim.training.agents import native_agent_from_checkpoint
 RESULTS = Path(__file__).parent / "results"
 
 
-def real_unlocks(store: EpisodeStore, segments, horizon: int) -> np.ndarray:
-    """(S, A) unlocks of the real futures, counted over valid steps up to the first end."""
+def real_unlocks(store: EpisodeStore, segments, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """(S, A) unlocks and (S,) summed rewards of the real futures, over valid steps up to the first end."""
     n, total = segments.burn_in, np.zeros((len(segments.episode_ids), len(ACHIEVEMENTS)))
+    paid = np.zeros(len(segments.episode_ids))
     for s, (episode_id, first) in enumerate(zip(segments.episode_ids, segments.first_steps, strict=True)):
         steps = store.info(int(episode_id)).unlock_steps
         unlocks = segment_bits(steps, int(first) + n, horizon)[1]  # (H, A): unlocked by future action h
@@ -47,11 +49,14 @@ def real_unlocks(store: EpisodeStore, segments, horizon: int) -> np.ndarray:
         ends = segments.terminated[s, n : n + horizon].numpy()
         before_end = (np.cumsum(ends) - ends) == 0  # up to and including the first end
         total[s] = (unlocks & (live & before_end)[:, None]).sum(axis=0)
-    return total
+        paid[s] = float((segments.rewards[s, n : n + horizon].numpy() * (live & before_end)).sum())
+    return total, paid
 
 
-def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool, seed: int) -> np.ndarray:
-    """(R, A) unlocks the dream sampled from the segments `rows`, fed the real actions or the agent's."""
+def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool,
+                  seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R, A) unlocks and (R,) summed rewards the dream sampled from the segments `rows`, fed the real actions or
+    the agent's."""
     n = segments.burn_in
     env = make_dream_vector_env(ckpt, num_envs=len(rows), horizon=horizon + 1)
     sub = type(segments)(segments.frames[rows], segments.actions[rows], segments.rewards[rows],
@@ -62,18 +67,19 @@ def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool, s
     if policy is not None:
         policy.arm_burn_in(sub.frames[:, :n].numpy(), np.ones((len(rows), n), dtype=bool))
     alive = np.ones(len(rows), dtype=bool)
-    total = np.zeros((len(rows), len(ACHIEVEMENTS)))
+    total, paid = np.zeros((len(rows), len(ACHIEVEMENTS))), np.zeros(len(rows))
     for h in range(horizon):
         if agent:
             actions = policy(obs)
         else:
             actions = sub.actions[:, n + h].numpy()
             alive &= sub.valid[:, n + 1 + h].numpy()  # real actions exist only inside the episode
-        obs, _, terminated, _, _ = env.step(actions)
+        obs, rewards, terminated, _, _ = env.step(actions)
         total += env.dream.last_unlocks.cpu().numpy() & alive[:, None]
+        paid += np.asarray(rewards) * alive
         alive &= ~np.asarray(terminated)
     env.close()
-    return total
+    return total, paid
 
 
 def main() -> None:
@@ -99,24 +105,27 @@ def main() -> None:
     segments = type(segments)(segments.frames[keep], segments.actions[keep], segments.rewards[keep],
                               segments.terminated[keep], segments.valid[keep], burn_in, segments.unlocked[keep],
                               segments.episode_ids[keep], segments.first_steps[keep])
-    counts = {"real": real_unlocks(store, segments, horizon), "dream_real_actions": [], "dream_agent": []}
+    parts = {"real": [real_unlocks(store, segments, horizon)], "dream_real_actions": [], "dream_agent": []}
     for start in range(0, len(keep), args.envs):
         rows = np.arange(start, min(start + args.envs, len(keep)))
         for key, agent in (("dream_real_actions", False), ("dream_agent", True)):
-            counts[key].append(dream_unlocks(ckpt, segments, rows, horizon, agent, args.seed + start))
-    counts = {k: v if isinstance(v, np.ndarray) else np.concatenate(v) for k, v in counts.items()}  # (S, A) each
+            parts[key].append(dream_unlocks(ckpt, segments, rows, horizon, agent, args.seed + start))
+    counts = {k: np.concatenate([u for u, _ in v]) for k, v in parts.items()}  # (S, A) each
+    paid = {k: np.concatenate([r for _, r in v]) for k, v in parts.items()}  # (S,) each
     picks = np.random.default_rng(args.seed).integers(0, len(keep), size=(2000, len(keep)))  # bootstrap rows
     total = {}
     for key, c in counts.items():
         boot = 100.0 * c.sum(axis=1)[picks].mean(axis=1)
         total[key] = [round(100.0 * float(c.sum(axis=1).mean()), 1),
                       [round(float(q), 1) for q in np.percentile(boot, [2.5, 97.5])]]
+    health = {k: round(100.0 * float((paid[k] - counts[k].sum(axis=1)).mean()), 1) for k in counts}
     per_100 = {k: 100.0 * v.mean(axis=0) for k, v in counts.items()}  # (A,) unlocks per 100 episodes
     by_achievement = {name: {k: round(float(v[i]), 1) for k, v in per_100.items()}
                       for i, name in enumerate(ACHIEVEMENTS) if any(v[i] > 0 for v in per_100.values())}
     result = {"ckpt": str(args.ckpt), "store": str(args.store), "first_id": args.first_id, "segments": len(keep),
               "horizon": horizon, "unit": "unlocks per 100 fifteen-step episodes (total: mean [95% bootstrap])",
-              "total": total, "by_achievement": by_achievement}
+              "total": total, "reward_per_100": {k: round(100.0 * float(v.mean()), 1) for k, v in paid.items()},
+              "health_reward_per_100": health, "by_achievement": by_achievement}
     print(json.dumps(result, indent=1))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))

@@ -1,4 +1,5 @@
 """Session 9: a checkpoint = one checkpoint's tokenizer, world model and start bank + another's actor-critic.
+The provenance says where each part came from, with both checkpoints' own provenance (session 10 ships one).
 
     .venv/bin/python benchmarks/session9/combine.py WORLD_MODEL_CKPT AGENT_CKPT OUT
 """
@@ -19,5 +20,7 @@ net = ActorCritic(config.actor_critic)
 agent.load_into("actor_critic", net)
 bank = {k: v for k, v in wm.tensors.items() if k.startswith("start_bank.")}
 save_checkpoint(out, config, {**components.modules(), "actor_critic": net}, extra_tensors=bank,
-                provenance={"tokenizer+world_model": wm_path, "actor_critic": agent_path})
+                provenance={"tokenizer+world_model": wm_path, "actor_critic": agent_path,
+                            "train_frames": wm.provenance.get("train_frames"),
+                            "world_model_provenance": wm.provenance, "actor_critic_provenance": agent.provenance})
 print("wrote", out)
