@@ -128,13 +128,14 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
 
     options = TrainAgentConfig(preset="tiny", run_dir=tmp_path / "r", collect_steps_first_epoch=64, collect_steps=8,
                                tokenizer_steps_first_epoch=5, tokenizer_steps=1, world_model_steps_first_epoch=6,
-                               world_model_steps=2, agent_updates=3, agent_batch=5, entropy_weight=0.01)
+                               world_model_steps=2, agent_updates=3, agent_batch=5, entropy_weight=0.01,
+                               agent_starts_newest=7)
     _, config, _, _ = resolve_run(options)
     assert (config.dyna.collect_steps_first_epoch, config.dyna.collect_steps_per_epoch) == (64, 8)
     assert (config.tokenizer_optim.steps_first_epoch, config.tokenizer_optim.steps_per_epoch) == (5, 1)
     assert (config.world_model_optim.steps_first_epoch, config.world_model_optim.steps_per_epoch) == (6, 2)
     assert (config.actor_critic.steps_per_epoch, config.actor_critic.batch_size) == (3, 5)
-    assert config.actor_critic.entropy_weight == 0.01
+    assert config.actor_critic.entropy_weight == 0.01 and config.actor_critic.starts_newest_episodes == 7
     with pytest.raises(ValueError, match="--agent-batch must be >= 1"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "t", agent_batch=0))
     with pytest.raises(ValueError, match="--agent-updates must be >= 0"):

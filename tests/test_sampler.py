@@ -113,6 +113,21 @@ def test_alpha_zero_is_uniform_over_episodes_not_steps(tmp_path: Path):
     np.testing.assert_allclose(freq, 0.25, atol=0.04)
 
 
+def test_newest_restricts_draws_to_the_latest_episodes(tmp_path: Path):
+    """`newest=2` draws only episodes 2 and 3 (the highest ids), in the count-based proportions among them."""
+    from deltasim.dream.starts import StoreStarts
+
+    store = make_store(tmp_path / "s", [8, 8, 8, 8])
+    sampler = SegmentSampler(store, alpha=0.0, seed=1)
+    ids = np.concatenate([sampler.sample("actor_critic", 100, 3, newest=2).episode_ids.numpy() for _ in range(4)])
+    assert set(ids.tolist()) == {2, 3} and 0.4 < float(np.mean(ids == 3)) < 0.6
+    assert set(sampler.sample("actor_critic", 50, 3, newest=10).episode_ids.tolist()) == {0, 1, 2, 3}  # N > all
+    contexts = StoreStarts(sampler, burn_in=2, newest=1).sample(6, np.random.default_rng(0))
+    assert bool((contexts.frames[:, -1] // 50 == 3).all())  # frame t of episode e holds 50 e + t + 1 (t < 8)
+    with pytest.raises(ValueError, match="newest"):
+        sampler.sample("actor_critic", 1, 3, newest=-1)
+
+
 @pytest.mark.parametrize("pad", ["both", "left"])
 def test_padding_and_content(tmp_path: Path, pad: str):
     store = make_store(tmp_path / "s", [3, 1, 40])

@@ -80,6 +80,9 @@ class ActorCriticConfig:
     """Gradient-norm clip."""
     steps_per_epoch: int = 500
     """Actor-critic updates per epoch of the Dyna loop (Atari: 200)."""
+    starts_newest_episodes: int = 0
+    """Beyond the paper: imagination starts only from the newest N train episodes of the store (in the Dyna loop,
+    the agent's own latest play rather than seeded data of other policies); 0 = every episode (the paper)."""
 
 
 @dataclass

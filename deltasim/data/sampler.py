@@ -113,10 +113,13 @@ class SegmentSampler:
         seq_len: int,
         pad: str | None = None,
         update_counts: bool = True,
+        newest: int = 0,
     ) -> Batch:
         """Draw `batch_size` segments of `seq_len` steps for `component`.
 
-        pad None means 'both' for tokenizer/world_model and 'left' for actor_critic.
+        pad None means 'both' for tokenizer/world_model and 'left' for actor_critic. `newest` > 0 draws only
+        from the `newest` episodes with the highest ids (the most recently added), with the count-based
+        probabilities renormalised over them.
         """
         _check_component(component)
         pad = pad if pad is not None else ("left" if component == "actor_critic" else "both")
@@ -124,9 +127,14 @@ class SegmentSampler:
             raise ValueError(f"unknown pad mode {pad!r}; expected one of {PAD_MODES} or None")
         if batch_size < 1 or seq_len < 1:
             raise ValueError(f"batch_size and seq_len must be >= 1, got {batch_size} and {seq_len}")
+        if newest < 0:
+            raise ValueError(f"newest must be >= 0, got {newest}")
         ids, probs = self.probabilities(component)
         if len(ids) == 0:
             raise StoreError(f"{self.store.root}: no episodes in split {self.split!r} to sample from")
+        if newest:
+            probs = np.where(ids >= np.sort(ids)[-min(newest, len(ids))], probs, 0.0)
+            probs = probs / probs.sum()
         rng = self._rng
         pick = rng.choice(len(ids), size=batch_size, p=probs)  # (B,)
         episode_ids, lengths = ids[pick], self._lengths[pick]

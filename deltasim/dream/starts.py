@@ -120,13 +120,15 @@ class StoreStarts:
     """Contexts sampled from an episode store with count-based segment sampling (left padding only)."""
 
     def __init__(self, sampler: SegmentSampler, burn_in: int = 5, component: str = "actor_critic",
-                 update_counts: bool = True) -> None:
+                 update_counts: bool = True, newest: int = 0) -> None:
+        """`newest` > 0: contexts only from the newest that many episodes (`SegmentSampler.sample`)."""
         self.sampler, self.burn_in, self.component, self.update_counts = sampler, burn_in, component, update_counts
+        self.newest = newest
 
     def sample(self, num: int, rng: np.random.Generator) -> StartContexts:
         """`num` segments of burn_in + 1 frames ending on a real frame (the sampler's own RNG is used)."""
         batch = self.sampler.sample(self.component, num, self.burn_in + 1, pad="left",
-                                    update_counts=self.update_counts)
+                                    update_counts=self.update_counts, newest=self.newest)
         frames = rearrange(batch.frames, "b t c h w -> b t h w c").contiguous()
         unlocked = batch.unlocked if bool(batch.unlocks_known.all()) else None
         return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask, unlocked)

@@ -77,7 +77,8 @@ class DynaLoop:
             self.components.world_model, self.components.tokenizer, cfg.world_model_optim, self.device, bf16
         )
         self.sampler = SegmentSampler(self.store, "train", alpha=cfg.sampler.alpha, seed=opts.seed)
-        self.starts = StoreStarts(self.sampler, burn_in=cfg.actor_critic.burn_in)
+        self.starts = StoreStarts(self.sampler, burn_in=cfg.actor_critic.burn_in,
+                                  newest=cfg.actor_critic.starts_newest_episodes)
         self.agent = make_agent(
             opts.agent,
             cfg,

@@ -67,6 +67,9 @@ class TrainAgentConfig:
     paper: 86)."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
+    agent_starts_newest: int | None = None
+    """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
+    (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
     eval_every: int | None = None
     """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
     eval_episodes: int | None = None
@@ -97,6 +100,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "agent_updates": ("actor_critic", "steps_per_epoch", 0),
     "agent_batch": ("actor_critic", "batch_size", 1),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
+    "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "eval_every": ("dyna", "eval_every", 1),
     "eval_episodes": ("dyna", "eval_episodes", 1),
     "imagined_gain_floor": ("world_model", "imagined_gain_floor", 0),
