@@ -40,7 +40,7 @@ def death_kind(changes: np.ndarray, window: int) -> str:
 
 def deaths(store: EpisodeStore, split: str, ids: tuple[int, int] | None, window: int) -> dict:
     """Counts of death kinds, episode lengths and health-loss events over the selected episodes."""
-    kinds, lengths, lives, loss_events = Counter(), [], 0, []
+    kinds, lengths, loss_events = Counter(), [], []
     for episode_id in store.ids(split):
         episode_id = int(episode_id)
         if ids is not None and not ids[0] <= episode_id <= ids[1]:
@@ -58,10 +58,9 @@ def deaths(store: EpisodeStore, split: str, ids: tuple[int, int] | None, window:
         kinds[death_kind(changes, window)] += 1
         lengths.append(len(changes))
         loss_events.append(int((changes < 0).sum()))
-        lives += 1
-    if lives == 0:
+    if not lengths:
         raise SystemExit("no complete terminated episode selected")
-    return {"deaths": lives, "kinds": dict(kinds.most_common()),
+    return {"deaths": len(lengths), "kinds": dict(kinds.most_common()),
             "length_mean": float(np.mean(lengths)), "length_median": float(np.median(lengths)),
             "health_loss_steps_per_life": float(np.mean(loss_events))}
 

@@ -59,9 +59,7 @@ def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool,
     the agent's."""
     n = segments.burn_in
     env = make_dream_vector_env(ckpt, num_envs=len(rows), horizon=horizon + 1)
-    sub = type(segments)(segments.frames[rows], segments.actions[rows], segments.rewards[rows],
-                         segments.terminated[rows], segments.valid[rows], n,
-                         None if segments.unlocked is None else segments.unlocked[rows])
+    sub = segments.select(rows)
     obs, _ = env.reset(seed=seed, options={"starts": sub.starts()})
     policy = native_agent_from_checkpoint(ckpt, seed=seed).policy if agent else None
     if policy is not None:
@@ -102,9 +100,7 @@ def main() -> None:
     keep = np.flatnonzero(segments.episode_ids >= args.first_id)[: args.segments]
     if len(keep) == 0 or segments.unlocked is None:
         raise SystemExit(f"{args.store}: no train episodes with id >= {args.first_id} and recorded unlock steps")
-    segments = type(segments)(segments.frames[keep], segments.actions[keep], segments.rewards[keep],
-                              segments.terminated[keep], segments.valid[keep], burn_in, segments.unlocked[keep],
-                              segments.episode_ids[keep], segments.first_steps[keep])
+    segments = segments.select(keep)
     parts = {"real": [real_unlocks(store, segments, horizon)], "dream_real_actions": [], "dream_agent": []}
     for start in range(0, len(keep), args.envs):
         rows = np.arange(start, min(start + args.envs, len(keep)))

@@ -107,6 +107,10 @@ def test_real_segments_from_a_store_and_a_real_tiny_dream(crafter_store, tiny_ck
     for s, (episode_id, first) in enumerate(zip(segments.episode_ids, segments.first_steps, strict=True)):
         data = store.read(int(episode_id), int(first), int(first) + 3)  # where each segment came from
         assert np.array_equal(data["frames"], segments.frames[s, :3].numpy())
+    picked = segments.select(np.array([4, 1]))
+    assert torch.equal(picked.frames, segments.frames[[4, 1]]) and torch.equal(picked.valid, segments.valid[[4, 1]])
+    assert picked.episode_ids.tolist() == segments.episode_ids[[4, 1]].tolist() and picked.burn_in == 2
+    assert picked.first_steps.tolist() == segments.first_steps[[4, 1]].tolist()
     mean = mean_frame(store, "train", num=50)
     assert mean.shape == (64, 64, 3) and 0.0 < float(mean.mean()) < 1.0
     components = load_components(load_checkpoint(tiny_ckpt), "cpu")

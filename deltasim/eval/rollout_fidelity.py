@@ -52,6 +52,17 @@ class RealSegments:
         """H: future steps per segment."""
         return self.actions.shape[1] - self.burn_in
 
+    def select(self, index: np.ndarray) -> RealSegments:
+        """The segments at `index` (S',), every per-segment field included."""
+        rows = np.asarray(index, dtype=np.int64)
+
+        def part(x):  # tensors and numpy arrays alike; None stays None
+            return None if x is None else x[rows if isinstance(x, np.ndarray) else torch.from_numpy(rows)]
+
+        return RealSegments(part(self.frames), part(self.actions), part(self.rewards), part(self.terminated),
+                            part(self.valid), self.burn_in, part(self.unlocked), part(self.episode_ids),
+                            part(self.first_steps))
+
     def starts(self) -> StartContexts:
         """The real burn-in contexts (n transitions, n + 1 frames) the dream starts from."""
         n = self.burn_in
