@@ -3,13 +3,13 @@
     .venv/bin/python benchmarks/sb3_frozen_dream.py --steps 100000 [--algo PPO] [--ckpt checkpoints/crafter-cpu.safetensors]
         [--store runs/store] [--curve-every 20000] --out benchmarks/results/sb3_frozen_dream.json
 
-The SB3 counterpart of `agent_frozen_dream.py`, on the same protocol: the world model never changes, dream
-episodes start from real contexts of `--store` (train split) and are cut after the preset's
-`dyna.sb3_dream_horizon` imagined steps, the agent is `deltasim.training.sb3_agent.SB3Agent` (what
-`train_agent.py --agent sb3:PPO` trains, `CnnPolicy`, the preset's PPO sizes), and the trained policy (sampled
-actions) is scored by `agent_eval.score` on `--episodes` real episodes of the same fixed test worlds (eval seed
-1234) as the native agent. `--curve-every N` also scores it on `--curve-episodes` real episodes (eval seed 4321)
-every N imagined steps; `--curve-png` plots that curve.
+The SB3 counterpart of `agent_frozen_dream.py`, on the same protocol: the world model never changes, dream episodes
+start from real contexts of `--store` (train split; `--starts-newest N`: only its newest N episodes) and are cut
+after the preset's `dyna.sb3_dream_horizon` imagined steps, the agent is `deltasim.training.sb3_agent.SB3Agent`
+(what `train_agent.py --agent sb3:PPO` trains, `CnnPolicy`, the preset's PPO sizes), and the trained policy
+(sampled actions) is scored by `agent_eval.score` on `--episodes` real episodes of the same fixed test worlds (eval
+seed 1234) as the native agent. `--curve-every N` also scores it on `--curve-episodes` real episodes (eval seed
+4321) every N imagined steps; `--curve-png` plots that curve.
 """
 
 from __future__ import annotations
@@ -47,11 +47,13 @@ def main() -> None:
     parser.add_argument("--curve-every", type=int, default=0, help="imagined steps between real-score points")
     parser.add_argument("--curve-episodes", type=int, default=16)
     parser.add_argument("--curve-png", type=Path, default=None)
+    parser.add_argument("--starts-newest", type=int, default=0,
+                        help="dream episodes start only in the newest N episodes of --store (0: all)")
     parser.add_argument("--gain-floor", type=float, default=None,
                         help="override the checkpoint's world_model.imagined_gain_floor")
     args = parser.parse_args()
-    if args.steps < 1 or args.episodes < 1 or args.curve_every < 0:
-        parser.error("--steps and --episodes must be >= 1, --curve-every >= 0")
+    if args.steps < 1 or args.episodes < 1 or args.curve_every < 0 or args.starts_newest < 0:
+        parser.error("--steps and --episodes must be >= 1, --curve-every and --starts-newest >= 0")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     ckpt = load_checkpoint(args.ckpt)
@@ -60,8 +62,8 @@ def main() -> None:
         components.world_model.set_gain_floor(args.gain_floor)
     config = ckpt.config
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
-    agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model,
-                     StoreStarts(sampler, config.actor_critic.burn_in), "cpu", seed=args.seed)
+    starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
+    agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
     chunk = args.curve_every or args.steps
     curve, train_s, imagined = [], 0.0, None
 
@@ -82,7 +84,7 @@ def main() -> None:
             point()
     result = {
         "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
-        "ckpt": str(args.ckpt), "store": str(args.store),
+        "ckpt": str(args.ckpt), "store": str(args.store), "starts_newest": args.starts_newest,
         "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
         "num_envs": config.dyna.sb3_num_envs, "curve": curve,
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
