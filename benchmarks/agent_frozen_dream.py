@@ -10,7 +10,8 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 (session 3: `benchmarks/results/agent_frozen_dream.json`). `--save CKPT` writes the checkpoint with this
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
-`--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`).
+`--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch` and
+`--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
 """
 
 from __future__ import annotations
@@ -55,6 +56,10 @@ def main() -> None:
                         help="score the agent every N updates on --curve-episodes real episodes (0: only at the end)")
     parser.add_argument("--curve-episodes", type=int, default=16)
     parser.add_argument("--lr", type=float, default=None, help="actor-critic learning rate (default: the preset's)")
+    parser.add_argument("--batch", type=int, default=None,
+                        help="imagined rollouts per update (default: the checkpoint's actor_critic.batch_size)")
+    parser.add_argument("--starts-newest", type=int, default=0,
+                        help="imagination starts only in the newest N episodes of --store (0: all)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -63,13 +68,16 @@ def main() -> None:
     config = ckpt.config.actor_critic
     if args.lr is not None:
         config.lr = args.lr
+    if args.batch is not None:
+        config.batch_size = args.batch
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
     net = ActorCritic(config)
     if args.init_from is not None:
         load_checkpoint(args.init_from).load_into("actor_critic", net)
     trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
-                                 StoreStarts(sampler, config.burn_in), config, "cpu", seed=args.seed)
+                                 StoreStarts(sampler, config.burn_in, newest=args.starts_newest), config, "cpu",
+                                 seed=args.seed)
     curve, imagined, train_s = [], [], 0.0
 
     def point(updates: int) -> None:  # real score of the current policy (eval seed 4321: not the final one's)
@@ -106,6 +114,9 @@ def main() -> None:
         "train_s": train_s,
         "init_from": None if args.init_from is None else str(args.init_from),
         "lr": config.lr,
+        "batch": config.batch_size,
+        "starts_newest": args.starts_newest,
+        "imagined_return_per_update": [round(v, 4) for v in imagined],
         "curve": curve,
         **score(policy, "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
