@@ -10,8 +10,8 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 (session 3: `benchmarks/results/agent_frozen_dream.json`). `--save CKPT` writes the checkpoint with this
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
-`--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch` and
-`--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
+`--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch`,
+`--horizon` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
 """
 
 from __future__ import annotations
@@ -58,6 +58,8 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=None, help="actor-critic learning rate (default: the preset's)")
     parser.add_argument("--batch", type=int, default=None,
                         help="imagined rollouts per update (default: the checkpoint's actor_critic.batch_size)")
+    parser.add_argument("--horizon", type=int, default=None,
+                        help="imagined steps per rollout (default: the checkpoint's actor_critic.horizon)")
     parser.add_argument("--starts-newest", type=int, default=0,
                         help="imagination starts only in the newest N episodes of --store (0: all)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
@@ -70,6 +72,8 @@ def main() -> None:
         config.lr = args.lr
     if args.batch is not None:
         config.batch_size = args.batch
+    if args.horizon is not None:
+        config.horizon = args.horizon
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
     net = ActorCritic(config)
@@ -115,6 +119,7 @@ def main() -> None:
         "init_from": None if args.init_from is None else str(args.init_from),
         "lr": config.lr,
         "batch": config.batch_size,
+        "horizon": config.horizon,
         "starts_newest": args.starts_newest,
         "imagined_return_per_update": [round(v, 4) for v in imagined],
         "curve": curve,
