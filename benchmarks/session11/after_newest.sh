@@ -2,7 +2,7 @@
 # Session 11, issue 13: once the Dyna run resumed with imagination starts from only the newest 30 episodes
 # (a copy of runs/s9/dyna, epochs 23..30, `--agent-starts-newest 30`) has finished: its final agent over 96 real
 # episodes (eval seed 1234, the protocol's test worlds), the real actions it took (episodes >= 649 are this
-# resume's; 561..648 the epochs 16..22 before it), and what its dream pays from its own starts.
+# resume's; 561..648 the 84 the loop collected last before it), and what its dream pays from its own starts.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 RUN=${RUN:-runs/s11/newest30}
