@@ -11,7 +11,7 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
 `--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch`,
-`--horizon` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
+`--horizon`, `--entropy-weight` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
 """
 
 from __future__ import annotations
@@ -60,6 +60,8 @@ def main() -> None:
                         help="imagined rollouts per update (default: the checkpoint's actor_critic.batch_size)")
     parser.add_argument("--horizon", type=int, default=None,
                         help="imagined steps per rollout (default: the checkpoint's actor_critic.horizon)")
+    parser.add_argument("--entropy-weight", type=float, default=None,
+                        help="weight of the entropy bonus (default: the checkpoint's actor_critic.entropy_weight)")
     parser.add_argument("--starts-newest", type=int, default=0,
                         help="imagination starts only in the newest N episodes of --store (0: all)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
@@ -74,6 +76,8 @@ def main() -> None:
         config.batch_size = args.batch
     if args.horizon is not None:
         config.horizon = args.horizon
+    if args.entropy_weight is not None:
+        config.entropy_weight = args.entropy_weight
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
     net = ActorCritic(config)
@@ -82,7 +86,7 @@ def main() -> None:
     trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
                                  StoreStarts(sampler, config.burn_in, newest=args.starts_newest), config, "cpu",
                                  seed=args.seed)
-    curve, imagined, train_s = [], [], 0.0
+    curve, imagined, entropies, train_s = [], [], [], 0.0
 
     def point(updates: int) -> None:  # real score of the current policy (eval seed 4321: not the final one's)
         policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=4321)
@@ -97,7 +101,9 @@ def main() -> None:
         point(0)
     for step in tqdm(range(1, args.updates + 1), desc="actor-critic", mininterval=10):
         start = time.perf_counter()
-        imagined.append(trainer.train_step().metrics["imagined_return"])
+        metrics = trainer.train_step().metrics
+        imagined.append(metrics["imagined_return"])
+        entropies.append(metrics["entropy"])
         train_s += time.perf_counter() - start
         if args.curve_every and step % args.curve_every == 0:
             point(step)
@@ -121,7 +127,9 @@ def main() -> None:
         "batch": config.batch_size,
         "horizon": config.horizon,
         "starts_newest": args.starts_newest,
+        "entropy_weight": config.entropy_weight,
         "imagined_return_per_update": [round(v, 4) for v in imagined],
+        "policy_entropy_per_update": [round(v, 4) for v in entropies],
         "curve": curve,
         **score(policy, "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,

@@ -65,6 +65,13 @@ class TrainAgentConfig:
     agent_batch: int | None = None
     """Budget override: imagined rollouts per actor-critic update (`ActorCriticConfig.batch_size`; preset cpu: 16,
     paper: 86)."""
+    agent_horizon: int | None = None
+    """Agent override: imagined steps per actor-critic rollout (`ActorCriticConfig.horizon`; presets: 15, the
+    paper's Crafter value). Longer rollouts reach delayed pay (waking up takes ~11 sleeping steps per missing
+    energy point) at a cost per update about proportional to the horizon."""
+    collect_epsilon: float | None = None
+    """Budget override: per-env probability of a uniform random action while the agent collects real
+    experience (`DynaConfig.epsilon`; presets: 0.01); at most 1."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
     agent_starts_newest: int | None = None
@@ -99,6 +106,8 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "world_model_steps": ("world_model_optim", "steps_per_epoch", 0),
     "agent_updates": ("actor_critic", "steps_per_epoch", 0),
     "agent_batch": ("actor_critic", "batch_size", 1),
+    "agent_horizon": ("actor_critic", "horizon", 1),
+    "collect_epsilon": ("dyna", "epsilon", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "eval_every": ("dyna", "eval_every", 1),
@@ -117,6 +126,8 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
             continue
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
+        if name == "collect_epsilon" and value > 1:
+            raise ValueError(f"--collect-epsilon is a probability, at most 1, got {value}")
         setattr(getattr(config, section), field_name, value)
 
 
