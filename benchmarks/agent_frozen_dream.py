@@ -11,7 +11,7 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
 `--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch`,
-`--horizon`, `--entropy-weight` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
+`--horizon`, `--entropy-weight`, `--unlocked-input` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from deltasim.dream.starts import StoreStarts
 from deltasim.models.actor_critic import ActorCritic
 from deltasim.training.actor_critic_trainer import ActorCriticTrainer
 from deltasim.training.agents import ActorCriticPolicy
+from deltasim.training.warm_start import load_actor_critic
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -62,6 +63,9 @@ def main() -> None:
                         help="imagined steps per rollout (default: the checkpoint's actor_critic.horizon)")
     parser.add_argument("--entropy-weight", type=float, default=None,
                         help="weight of the entropy bonus (default: the checkpoint's actor_critic.entropy_weight)")
+    parser.add_argument("--unlocked-input", action="store_true",
+                        help="the policy also reads the episode's unlocked achievements (ActorCriticConfig."
+                             "unlocked_input = the world model's achievement memory; a warm start gains it at zero)")
     parser.add_argument("--starts-newest", type=int, default=0,
                         help="imagination starts only in the newest N episodes of --store (0: all)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
@@ -78,11 +82,13 @@ def main() -> None:
         config.horizon = args.horizon
     if args.entropy_weight is not None:
         config.entropy_weight = args.entropy_weight
+    if args.unlocked_input:
+        config.unlocked_input = components.world_model.num_achievements
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
     torch.manual_seed(args.seed)
     net = ActorCritic(config)
     if args.init_from is not None:
-        load_checkpoint(args.init_from).load_into("actor_critic", net)
+        load_actor_critic(load_checkpoint(args.init_from), net)
     trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
                                  StoreStarts(sampler, config.burn_in, newest=args.starts_newest), config, "cpu",
                                  seed=args.seed)
@@ -128,6 +134,7 @@ def main() -> None:
         "horizon": config.horizon,
         "starts_newest": args.starts_newest,
         "entropy_weight": config.entropy_weight,
+        "unlocked_input": config.unlocked_input,
         "imagined_return_per_update": [round(v, 4) for v in imagined],
         "policy_entropy_per_update": [round(v, 4) for v in entropies],
         "curve": curve,

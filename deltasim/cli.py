@@ -269,18 +269,19 @@ class Dream:
         ckpt = resolve_checkpoint(self.ckpt, None)  # any env: the game comes from the checkpoint
         env = make_dream_vector_env(ckpt, num_envs=self.num_envs, device=self.device, horizon=self.horizon,
                                     env_id=None)
-        obs, _ = env.reset(seed=self.seed)
+        obs, info = env.reset(seed=self.seed)
         rng = np.random.default_rng(self.seed)
         policy = None
         if self.agent:
             from deltasim.training.agents import native_agent_from_checkpoint
 
             policy = native_agent_from_checkpoint(ckpt, self.device).policy
+            policy.observe_infos(info)
         returns, ends, running, total = [], 0, np.zeros(self.num_envs), 0.0
         start = time.perf_counter()
         for _ in tqdm(range(self.steps), desc=f"dreaming {self.num_envs} envs", disable=not self.progress):
             actions = policy(obs) if policy is not None else rng.integers(0, env.num_actions, self.num_envs)
-            obs, rewards, terminated, truncated, _ = env.step(actions)
+            obs, rewards, terminated, truncated, info = env.step(actions)
             running += rewards
             total += float(rewards.sum())
             done = terminated | truncated
@@ -289,6 +290,8 @@ class Dream:
             running[done] = 0.0
             if policy is not None and done.any():
                 policy.reset(np.flatnonzero(done))
+            if policy is not None:
+                policy.observe_infos(info)
         seconds = time.perf_counter() - start
         print(f"dreamed {self.num_envs} x {self.steps} steps with {'the agent' if policy else 'random actions'} "
               f"from {ckpt.path}: {self.num_envs * self.steps / seconds:.1f} imagined frames/s")

@@ -101,10 +101,12 @@ class PlaySession:
 
     def reset(self) -> None:
         """Start a new episode."""
-        self.obs, _ = self.env.reset()
+        self.obs, info = self.env.reset()
         self.steps, self.episode_return, self.last_reward = 0, 0.0, 0.0
         if hasattr(self.agent, "reset"):
             self.agent.reset()
+        if hasattr(self.agent, "observe_info"):
+            self.agent.observe_info(info)
 
     def toggle_recording(self) -> None:
         """Start recording, or stop and write the recorded frames as MP4."""
@@ -124,7 +126,9 @@ class PlaySession:
         else:
             action = self.pending if self.pending is not None else self.noop
         self.pending = None
-        self.obs, reward, terminated, truncated, _ = self.env.step(action)
+        self.obs, reward, terminated, truncated, info = self.env.step(action)
+        if hasattr(self.agent, "observe_info"):
+            self.agent.observe_info(info)
         self.steps += 1
         self.total_steps += 1
         self.last_action, self.last_reward = action, float(reward)

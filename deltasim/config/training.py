@@ -83,6 +83,11 @@ class ActorCriticConfig:
     starts_newest_episodes: int = 0
     """Beyond the paper: imagination starts only from the newest N train episodes of the store (in the Dyna loop,
     the agent's own latest play rather than seeded data of other policies); 0 = every episode (the paper)."""
+    unlocked_input: int = 0
+    """Beyond the paper: the policy also reads the A achievements its episode has unlocked so far (Crafter: 22),
+    through a zero-initialised linear map added to the frame features (a warm start first acts as before); in the
+    dream the world model's achievement memory supplies them (it must track the same A), in a real env
+    `info["achievements_vector"]`. 0 = frames only (the paper)."""
 
 
 @dataclass

@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 
 from deltasim.data.collection_report import CollectionReport
 from deltasim.data.episode import Episode
-from deltasim.data.policies import Policy, reset_policy
+from deltasim.data.policies import Policy, observe_infos, reset_policy
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import new_unlocks
 from deltasim.eval.atari_score import AtariSummary, atari_game, summarize_atari
@@ -114,6 +114,7 @@ class Collector:
         self.split = split
         self.num_envs = vector_env.num_envs
         self._obs: np.ndarray | None = None  # (N, H, W, C) current observation of each env
+        self._info: dict = {}  # the env's info dict of `_obs`
         self._running = [_Running() for _ in range(self.num_envs)]
         self.flush_every = flush_every
         self._since_flush = 0
@@ -135,10 +136,11 @@ class Collector:
             raise ValueError(f"Collector.collect: limits must be positive, got {num_steps=}, {num_episodes=}")
         start = time.perf_counter()
         if self._obs is None:
-            self._obs, info = self.env.reset()
+            self._obs, self._info = self.env.reset()
             for i, run in enumerate(self._running):
-                run.achievements = self._info_achievements(info, i)
+                run.achievements = self._info_achievements(self._info, i)
         reset_policy(policy, np.arange(self.num_envs))
+        observe_infos(policy, self._info)
         report = CollectionReport(steps=0, episodes=0, env_id=self.env_id)
         bar = tqdm(
             total=num_steps or num_episodes, unit="step" if num_steps else "episode", disable=not progress
@@ -221,7 +223,8 @@ class Collector:
             self._running[i].achievements = current
         if ended:
             reset_policy(policy, ended)
-        self._obs = next_obs
+        observe_infos(policy, info)  # same-step autoreset: `info` is that of `next_obs`
+        self._obs, self._info = next_obs, info
         self._since_flush += self.num_envs
         if self.flush_every is not None and self._since_flush >= self.flush_every:
             self._write_in_progress()

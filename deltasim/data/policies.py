@@ -2,7 +2,9 @@
 
 A policy takes a batch of observations uint8 `(N, H, W, C)` and returns int64 actions `(N,)`. It may
 define `reset(env_indices)`, which the collector calls when those envs start a new episode (and for
-all envs at the start of each `collect()` call), so recurrent policies can clear their state.
+all envs at the start of each `collect()` call), so recurrent policies can clear their state, and
+`observe_infos(infos)`, which the collector and the real evaluation call with the env's info dict of the
+observations the policy acts on next.
 """
 
 from __future__ import annotations
@@ -27,6 +29,15 @@ def reset_policy(policy: Policy, env_indices: Sequence[int] | np.ndarray) -> Non
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset(np.asarray(env_indices, dtype=np.int64))
+
+
+def observe_infos(policy: Policy, infos: dict) -> None:
+    """Call `policy.observe_infos(infos)` if the policy has that hook: the vector env's info dict of the
+    observations it acts on next (after a reset and after every step; e.g. the achievements unlocked so far,
+    `infos["achievements_vector"]` (N, A), which an actor-critic may read)."""
+    observe = getattr(policy, "observe_infos", None)
+    if callable(observe):
+        observe(infos)
 
 
 class RandomPolicy:
@@ -93,3 +104,7 @@ class EpsilonGreedy:
     def reset(self, env_indices: np.ndarray) -> None:
         """Forward to the wrapped policy's reset hook, if any."""
         reset_policy(self.policy, env_indices)
+
+    def observe_infos(self, infos: dict) -> None:
+        """Forward to the wrapped policy's `observe_infos` hook, if any."""
+        observe_infos(self.policy, infos)

@@ -242,7 +242,12 @@ class DreamVectorEnv(gymnasium.vector.VectorEnv):
         return (rewards.float().cpu().numpy(), terminated.bool().cpu().numpy(), truncated.bool().cpu().numpy())
 
     def _infos(self) -> dict[str, Any]:
-        return {"episode_step": self.steps.copy(), "_episode_step": np.ones(self.num_envs, dtype=bool)}
+        infos = {"episode_step": self.steps.copy(), "_episode_step": np.ones(self.num_envs, dtype=bool)}
+        if self.dream.num_achievements:  # achievement memory: what each dream has unlocked, as the real env's
+            unlocked = self.dream.unlocked.long()  # (N, A) 0/1; a tensor in tensor mode (no host sync)
+            infos["achievements_vector"] = unlocked if self.tensor_mode else unlocked.cpu().numpy()
+            infos["_achievements_vector"] = np.ones(self.num_envs, dtype=bool)
+        return infos
 
     def render(self):
         """rgb_array: one (64, 64, 3) frame for a single env, else a tiled grid of the batch."""

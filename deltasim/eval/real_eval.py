@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 from tqdm.auto import tqdm
 
-from deltasim.data.policies import Policy, reset_policy
+from deltasim.data.policies import Policy, observe_infos, reset_policy
 from deltasim.eval.crafter_score import ACHIEVEMENTS, CrafterSummary, summarize
 
 
@@ -88,8 +88,9 @@ def evaluate_policy(
     )
     bar = tqdm(total=num_episodes, desc=f"real {env_id} evaluation episodes", disable=not progress, leave=False)
     try:
-        obs, _ = env.reset()
+        obs, info = env.reset()
         reset_policy(policy, np.arange(num_envs))
+        observe_infos(policy, info)
         while np.any(done < quotas) and (max_steps is None or steps < max_steps):
             actions = np.asarray(policy(obs), dtype=np.int64)  # (N,)
             obs, rewards, terminated, truncated, info = env.step(actions)
@@ -110,6 +111,7 @@ def evaluate_policy(
                 running_return[i], running_length[i] = 0.0, 0
             if len(ended):
                 reset_policy(policy, ended)
+            observe_infos(policy, info)  # same-step autoreset: `info` is that of `obs`, new episodes included
     finally:
         bar.close()
         env.close()

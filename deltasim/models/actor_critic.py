@@ -98,6 +98,13 @@ class ActorCritic(nn.Module):
         self.encoder = FrameEncoder(FRAME_SHAPE[0], config.encoder_latent_dim, config.encoder)
         side = FRAME_SHAPE[1] // 2 ** sum(config.encoder.downsample)
         self.feature_dim = side * side * config.encoder_latent_dim
+        if config.unlocked_input < 0:
+            raise ValueError(f"ActorCritic: unlocked_input must be >= 0, got {config.unlocked_input}")
+        self.unlocked_proj: nn.Linear | None = None
+        if config.unlocked_input:  # beyond the paper: the episode's unlocked achievements, added to the features
+            self.unlocked_proj = nn.Linear(config.unlocked_input, self.feature_dim)
+            nn.init.zeros_(self.unlocked_proj.weight)
+            nn.init.zeros_(self.unlocked_proj.bias)
         self.lstm = nn.LSTMCell(self.feature_dim, config.lstm_dim)
         self.actor = nn.Linear(config.lstm_dim, config.num_actions)
         critic_out = config.value_bins if config.critic == "two_hot" else 1
@@ -137,21 +144,46 @@ class ActorCritic(nn.Module):
     def _encode(self, frames: torch.Tensor) -> torch.Tensor:  # (N, 3, 64, 64) -> (N, feature_dim)
         return rearrange(self.encoder(frames), "n c h w -> n (h w c)")
 
-    def forward(self, frames: torch.Tensor, state: LSTMState) -> ActorCriticOutput:
-        """Read one frame per row: frames (B, 3, 64, 64) float in [0, 1] -> logits, values, new state."""
+    @property
+    def reads_unlocked(self) -> bool:
+        """Whether the policy reads the episode's unlocked achievements (`ActorCriticConfig.unlocked_input`)."""
+        return self.unlocked_proj is not None
+
+    def _unlocked_features(self, unlocked: torch.Tensor | None, lead: tuple[int, ...], where: str) -> torch.Tensor | None:
+        """unlocked (*lead, A) bool/float -> (*lead, feature_dim), or None for a frames-only net (bits ignored)."""
+        if self.unlocked_proj is None:
+            return None
+        a = self.config.unlocked_input
+        if unlocked is None:
+            raise ValueError(f"{where}: this actor-critic reads the unlocked achievements (unlocked_input={a}); "
+                             f"pass unlocked {lead + (a,)}")
+        if tuple(unlocked.shape) != lead + (a,):
+            raise ValueError(f"{where}: unlocked must be {lead + (a,)}, got {tuple(unlocked.shape)}")
+        return self.unlocked_proj(unlocked.to(self.unlocked_proj.weight.dtype))
+
+    def forward(
+        self, frames: torch.Tensor, state: LSTMState, unlocked: torch.Tensor | None = None
+    ) -> ActorCriticOutput:
+        """Read one frame per row: frames (B, 3, 64, 64) float in [0, 1] -> logits, values, new state.
+        `unlocked` (B, A): the achievements each row's episode has unlocked before this frame's action (needed
+        when the net reads them, ignored otherwise)."""
         _check_frames(frames, 1, "ActorCritic.forward")
         if frames.shape[0] != state.batch_size:
             raise ValueError(
                 f"ActorCritic.forward: {frames.shape[0]} frames but the state has {state.batch_size} rows"
             )
-        state = self._step(self._encode(frames), state)
+        features = self._encode(frames)  # (B, F)
+        extra = self._unlocked_features(unlocked, (frames.shape[0],), "ActorCritic.forward")
+        state = self._step(features if extra is None else features + extra, state)
         value_logits = self.critic(state.hx)  # (B, 255 | 1)
         return ActorCriticOutput(self.actor(state.hx), value_logits, self.decode_value(value_logits), state)
 
     @torch.no_grad()
-    def burn_in(self, frames: torch.Tensor, mask: torch.Tensor | None, state: LSTMState) -> LSTMState:
+    def burn_in(
+        self, frames: torch.Tensor, mask: torch.Tensor | None, state: LSTMState, unlocked: torch.Tensor | None = None
+    ) -> LSTMState:
         """Feed n real frames (B, n, 3, 64, 64) in order; where mask (B, n) is False (padding) the row's
-        state is left unchanged. No gradient."""
+        state is left unchanged; `unlocked` (B, n, A) as in `forward`. No gradient."""
         _check_frames(frames, 2, "ActorCritic.burn_in")
         b, n = frames.shape[:2]
         if b != state.batch_size:
@@ -162,7 +194,10 @@ class ActorCritic(nn.Module):
             return state
         features = rearrange(
             self._encode(rearrange(frames, "b n c h w -> (b n) c h w")), "(b n) f -> b n f", b=b
-        )
+        )  # (B, n, F)
+        extra = self._unlocked_features(unlocked, (b, n), "ActorCritic.burn_in")
+        if extra is not None:
+            features = features + extra
         for i in range(n):
             new = self._step(features[:, i], state)
             if mask is None:
@@ -181,14 +216,16 @@ class ActorCritic(nn.Module):
         temperature: float = 1.0,
         greedy: bool = False,
         generator: torch.Generator | None = None,
+        unlocked: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, LSTMState]:
         """Actions (B,) int64 for the real env and the new state. Sampled from softmax(logits / temperature)
-        (argmax when `greedy`); each row independently takes a uniform random action with probability epsilon."""
+        (argmax when `greedy`); each row independently takes a uniform random action with probability epsilon.
+        `unlocked` (B, A) as in `forward`."""
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"act: epsilon must be in [0, 1], got {epsilon}")
         if not greedy and temperature <= 0:
             raise ValueError(f"act: temperature must be > 0 (or use greedy=True), got {temperature}")
-        out = self(frames, state)
+        out = self(frames, state, unlocked)
         if greedy:
             actions = out.logits.argmax(dim=-1)
         else:

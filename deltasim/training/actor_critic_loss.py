@@ -130,8 +130,12 @@ def rollout_loss(
     online_state: LSTMState | None = None,
     target_state: LSTMState | None = None,
     generator: torch.Generator | None = None,
+    unlocked_fn: Callable[[], torch.Tensor] | None = None,
 ) -> ActorCriticLosses:
     """Imagine `horizon` steps from first_frames (B, 3, 64, 64) and return the losses.
+
+    `unlocked_fn()`, called before each read of a frame, gives the achievements (B, A) each row's episode has
+    unlocked so far, for nets that read them (`ActorCriticConfig.unlocked_input`).
 
     At each step the online net (with gradient) reads the current frame and samples an action at temperature
     1; the target net (no gradient) reads the same frame for the baseline; `step_fn(actions)` gives the next
@@ -145,11 +149,15 @@ def rollout_loss(
     target_state = target.initial_state(b) if target_state is None else target_state
     frames = first_frames.detach()
     logits, value_logits, actions, rewards, ends, target_values = [], [], [], [], [], []
+    def unlocked_now() -> torch.Tensor | None:
+        return None if unlocked_fn is None else unlocked_fn().detach()
+
     for t in range(horizon):
-        out = online(frames, online_state)
+        unlocked = unlocked_now()  # (B, A) | None
+        out = online(frames, online_state, unlocked)
         online_state = out.state
         with torch.no_grad():
-            tgt = target(frames, target_state)
+            tgt = target(frames, target_state, unlocked)
             target_state = tgt.state
         action = sample_categorical(out.logits, generator)  # (B,)
         next_frames, reward, end = step_fn(action)
@@ -166,7 +174,7 @@ def rollout_loss(
         ends.append(end.detach().bool().to(frames.device))
         frames = next_frames.detach()
     with torch.no_grad():
-        target_values.append(target(frames, target_state).value)  # bootstrap V_tgt(s_H)
+        target_values.append(target(frames, target_state, unlocked_now()).value)  # bootstrap V_tgt(s_H)
     return actor_critic_losses(
         torch.stack(logits, dim=1),  # (B, H, A)
         torch.stack(actions, dim=1),  # (B, H)

@@ -50,6 +50,12 @@ class ActorCriticTrainer:
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr)
         self.starts = starts
         self.tokenizer, self.world_model = tokenizer, world_model
+        memory = getattr(world_model, "num_achievements", 0)
+        if config.unlocked_input and config.unlocked_input != memory:
+            raise ValueError(
+                f"ActorCriticTrainer: the actor-critic reads {config.unlocked_input} unlocked achievements but the "
+                f"world model's achievement memory tracks {memory} (WorldModelConfig.num_achievements)"
+            )
         # horizon + 1: no row is truncated inside a rollout. DISABLED: a terminated row dreams on (its steps
         # after the first end are masked in the loss) instead of re-encoding and re-priming a new start.
         self.env = DreamVectorEnv(
@@ -93,8 +99,11 @@ class ActorCriticTrainer:
         obs, _ = self.env.reset(options={"starts": contexts})  # (B, 64, 64, 3) uint8: the last, real frame
         past = contexts.float_frames(self.device)[:, :-1]  # (B, n, 3, 64, 64)
         past_mask = contexts.mask[:, :-1].to(self.device)  # (B, n)
-        online_state = self.online.burn_in(past, past_mask, self.online.initial_state(b))
-        target_state = self.target.burn_in(past, past_mask, self.target.initial_state(b))
+        past_unlocked = None
+        if config.unlocked_input:  # (B, n, A): unlocked before each burn-in frame's action
+            past_unlocked = contexts.unlocked_bits(config.unlocked_input, self.device)[:, :-1]
+        online_state = self.online.burn_in(past, past_mask, self.online.initial_state(b), past_unlocked)
+        target_state = self.target.burn_in(past, past_mask, self.target.initial_state(b), past_unlocked)
 
         imagined = torch.zeros(b, device=self.device)  # undiscounted reward up to the first end
         alive = torch.ones(b, dtype=torch.bool, device=self.device)
@@ -117,6 +126,7 @@ class ActorCriticTrainer:
             online_state,
             target_state,
             self.generator,
+            (lambda: self.env.dream.unlocked) if config.unlocked_input else None,
         )
         polyak_update(self.target, self.online, config.tau)
         grad_norm = optimizer_step(losses.total, self.online, self.optimizer, config.grad_clip)

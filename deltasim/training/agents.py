@@ -74,10 +74,31 @@ class ActorCriticPolicy:
         self.generator.manual_seed(seed)
         self.state: LSTMState | None = None
         self._burn_in: tuple[np.ndarray, np.ndarray] | None = None
+        self.unlocked: torch.Tensor | None = None
+        """(N, A) bool: each env's unlocked achievements, from `observe_infos` (nets with `unlocked_input`)."""
 
     def arm_burn_in(self, frames: np.ndarray, mask: np.ndarray) -> None:
         """frames uint8 (N, n, 64, 64, 3), mask bool (N, n): burned in before the next action."""
         self._burn_in = (frames, mask)
+
+    def observe_infos(self, infos: dict) -> None:
+        """Read each env's unlocked achievements (`infos["achievements_vector"]` (N, A) counts > 0) for a net
+        that reads them; a no-op for a frames-only net."""
+        if not self.net.reads_unlocked:
+            return
+        vector = infos.get("achievements_vector")
+        if vector is None:
+            raise ValueError("ActorCriticPolicy: this actor-critic reads the unlocked achievements, but the env's "
+                             "info has no 'achievements_vector'")
+        self.unlocked = torch.as_tensor(np.asarray(vector) > 0, device=self.device)
+
+    def _unlocked_for(self, n: int) -> torch.Tensor | None:
+        if not self.net.reads_unlocked:
+            return None
+        if self.unlocked is None or self.unlocked.shape[0] != n:
+            raise ValueError(f"ActorCriticPolicy: this actor-critic reads the unlocked achievements; call "
+                             f"observe_infos with the env's info of these {n} observations first")
+        return self.unlocked
 
     def reset(self, env_indices: np.ndarray) -> None:
         """Zero the LSTM rows of `env_indices`."""
@@ -93,6 +114,7 @@ class ActorCriticPolicy:
         n = frames.shape[0]
         if self.state is None or self.state.batch_size != n:
             self.state = self.net.initial_state(n)
+        unlocked = self._unlocked_for(n)  # (N, A) | None
         if self._burn_in is not None:
             past, mask = self._burn_in
             self._burn_in = None
@@ -103,9 +125,11 @@ class ActorCriticPolicy:
                 )
             past_frames = rearrange(torch.as_tensor(past, device=self.device), "b t h w c -> b t c h w")
             mask_t = torch.as_tensor(mask, device=self.device)
-            self.state = self.net.burn_in(past_frames.float() / 255.0, mask_t, self.net.initial_state(n))
+            past_unlocked = None if unlocked is None else unlocked.unsqueeze(1).expand(-1, mask.shape[1], -1)
+            self.state = self.net.burn_in(past_frames.float() / 255.0, mask_t, self.net.initial_state(n),
+                                          past_unlocked)  # the current unlocked set stands in for the past's
         actions, self.state = self.net.act(
-            frames, self.state, temperature=self.temperature, generator=self.generator
+            frames, self.state, temperature=self.temperature, generator=self.generator, unlocked=unlocked
         )
         return actions.cpu().numpy()
 
@@ -204,6 +228,14 @@ class SingleEnvAgent:
     def reset(self) -> None:
         """Forget the episode (zero the LSTM state)."""
         self.policy.state = None
+
+    def observe_info(self, info: dict) -> None:
+        """The env's info of the observation acted on next (a net with `unlocked_input` reads
+        `info["achievements_vector"]` (A,) from it)."""
+        if "achievements_vector" in info:
+            self.policy.observe_infos({"achievements_vector": np.asarray(info["achievements_vector"])[None]})
+        else:
+            self.policy.observe_infos({})
 
 
 def native_agent_from_checkpoint(ckpt, device: str | torch.device = "cpu", seed: int = 0) -> SingleEnvAgent:

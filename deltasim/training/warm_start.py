@@ -3,7 +3,8 @@
 `load_weights` copies named components of a checkpoint into freshly built models (strict names and shapes, a
 tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. A world model without
 achievement memory may start one with it: its tensors are copied, the memory's new ones keep their fresh init with
-the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did. `seed_store` copies the
+the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did; an actor-critic may gain an
+unlocked-achievement input the same way (`load_actor_critic`). `seed_store` copies the
 complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
 run killed mid-copy redoes it on resume instead of training on part of the data.
 """
@@ -24,6 +25,8 @@ from deltasim.data.store import EpisodeStore
 
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
+UNLOCKED_INPUT_PREFIX = "unlocked_proj."
+"""Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SEEDED_MARKER = "seeded_from.json"
 """File in a store's root written once `seed_store` has copied every episode: the source path and the frames
 and episodes copied."""
@@ -60,9 +63,24 @@ def load_weights(
             state = {**ckpt.state_dict(name), **{k: v for k, v in module.state_dict().items() if k in memory_keys}}
             state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
             load_state_strict(module, state, f"{path} [{name}] + fresh achievement memory")
+        elif name == "actor_critic":
+            load_actor_critic(ckpt, module)
         else:
             ckpt.load_into(name, module)
     return components
+
+
+def load_actor_critic(ckpt, net: nn.Module) -> None:
+    """Load a `Checkpoint`'s actor-critic into `net`. A net that reads the unlocked achievements
+    (`unlocked_input`) may start from a frames-only one: its `unlocked_proj` keeps its zero init, so it first
+    acts exactly as the source did; anything else must match exactly (CheckpointError)."""
+    own = net.state_dict()
+    gained = [k for k in own if k.startswith(UNLOCKED_INPUT_PREFIX)]
+    if gained and ckpt.config.actor_critic.unlocked_input == 0:
+        state = {**ckpt.state_dict("actor_critic"), **{k: own[k] for k in gained}}
+        load_state_strict(net, state, f"{ckpt.path} [actor_critic] + a zero unlocked-achievement input")
+    else:
+        ckpt.load_into("actor_critic", net)
 
 
 def seed_store(store: EpisodeStore, source: str | Path, split: str = "train", progress: bool = True) -> int:
