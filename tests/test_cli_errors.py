@@ -145,3 +145,8 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "u", agent_horizon=0))
     with pytest.raises(ValueError, match="--collect-epsilon is a probability"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v", collect_epsilon=1.5))
+    with pytest.raises(ValueError, match="--agent-unlocked-input is for the native agent"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "w", agent_unlocked_input=True))
+    _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "x", agent_unlocked_input=True,
+                                                   achievement_memory=True))
+    assert config.actor_critic.unlocked_input == config.world_model.num_achievements == 22

@@ -123,3 +123,20 @@ def test_real_evaluation_and_checkpoints_carry_the_input(tmp_path) -> None:
     assert unlocked_any == any(s.any().item() for s in seen)  # the bits follow the episodes' unlocks
     with pytest.raises(ValueError, match="achievements_vector"):
         policy.observe_infos({})
+
+
+def test_the_tiny_loop_trains_and_evaluates_a_reading_agent(tmp_path) -> None:
+    from deltasim.training.dyna import DynaLoop
+    from deltasim.training.run_config import TrainAgentConfig
+    from deltasim.training.run_state import read_progress
+
+    run_dir = tmp_path / "run"
+    options = TrainAgentConfig(run_dir=run_dir, preset="tiny", device="cpu", progress=False, epochs=2,
+                               achievement_memory=True, agent_unlocked_input=True)
+    DynaLoop(options).run()  # epoch 2 collects with the agent, which reads the real env's info
+    assert read_progress(run_dir).epochs_completed == 2
+    ckpt = load_checkpoint(run_dir / "latest.safetensors")
+    assert ckpt.config.actor_critic.unlocked_input == A
+    net = ActorCritic(ckpt.config.actor_critic)
+    ckpt.load_into("actor_critic", net)
+    assert net.unlocked_proj.weight.abs().sum() > 0  # trained from the dream's memory

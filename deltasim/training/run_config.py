@@ -88,6 +88,10 @@ class TrainAgentConfig:
     """Crafter, beyond the paper: the world model tracks the achievements unlocked so far, so the dream pays each
     unlock once per episode (`WorldModelConfig.num_achievements` = 22; with --init-from a checkpoint without it,
     its world model gains a fresh memory)."""
+    agent_unlocked_input: bool = False
+    """Beyond the paper: the native agent also reads the achievements its episode has unlocked so far
+    (`ActorCriticConfig.unlocked_input`), which needs a world model with achievement memory (--achievement-memory
+    or an --init-from checkpoint that has one); a warm-started agent gains the input at zero. Fresh runs only."""
     init_from: Path | None = None
     """Warm start from this checkpoint: its model config (instead of a preset) and its tokenizer, world-model
     and (native agent) actor-critic weights. Every epoch, the first included, then collects with the agent and
@@ -215,5 +219,10 @@ def resolve_run(
         if options.env != "crafter":
             raise ValueError(f"--achievement-memory is for Crafter, not {options.env!r}")
         config.world_model.num_achievements = NUM_ACHIEVEMENTS
+    if options.agent_unlocked_input:
+        if options.agent != "native" or config.world_model.num_achievements == 0:
+            raise ValueError("--agent-unlocked-input is for the native agent with a world model that has achievement "
+                             "memory (--achievement-memory, or an --init-from checkpoint with one)")
+        config.actor_critic.unlocked_input = config.world_model.num_achievements
     apply_budget(options, config)
     return dataclasses.replace(options, run_dir=run_dir), config, run_dir, False
