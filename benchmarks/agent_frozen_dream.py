@@ -135,6 +135,7 @@ def main() -> None:
         "starts_newest": args.starts_newest,
         "entropy_weight": config.entropy_weight,
         "unlocked_input": config.unlocked_input,
+        "unlocked_lr_scale": config.unlocked_lr_scale,
         "imagined_return_per_update": [round(v, 4) for v in imagined],
         "policy_entropy_per_update": [round(v, 4) for v in entropies],
         "curve": curve,

@@ -73,6 +73,8 @@ def test_the_trainer_feeds_the_dream_memory_to_the_policy(crafter_store) -> None
     ac = config.actor_critic
     starts = StoreStarts(sampler, ac.burn_in)
     trainer = ActorCriticTrainer(ActorCritic(ac), components.tokenizer, components.world_model, starts, ac, "cpu")
+    lrs = [g["lr"] for g in trainer.optimizer.param_groups]
+    assert lrs == [ac.lr, ac.lr * ac.unlocked_lr_scale]  # the zero-initialised input learns faster
     contexts = trainer.sample_contexts()
     bits = contexts.unlocked_bits(A, "cpu")
     assert bits.any(), "the store's random play should have unlocked something"

@@ -88,6 +88,10 @@ class ActorCriticConfig:
     through a zero-initialised linear map added to the frame features (a warm start first acts as before); in the
     dream the world model's achievement memory supplies them (it must track the same A), in a real env
     `info["achievements_vector"]`. 0 = frames only (the paper)."""
+    unlocked_lr_scale: float = 100.0
+    """Learning-rate multiplier of that input's weights: they start at zero and must grow to the scale of the
+    frame features, which Adam at the base lr takes thousands of updates for (session 12: 150 updates at 1e-4
+    moved them by ~1e-3 and changed the policy by a total variation of 0.002)."""
 
 
 @dataclass

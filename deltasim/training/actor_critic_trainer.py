@@ -47,7 +47,10 @@ class ActorCriticTrainer:
         self.config = config
         self.online = actor_critic.to(self.device)
         self.target = make_target_network(self.online)
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr)
+        fast = [] if self.online.unlocked_proj is None else list(self.online.unlocked_proj.parameters())
+        rest = [p for p in self.online.parameters() if all(p is not q for q in fast)]
+        groups = [{"params": rest}] + ([{"params": fast, "lr": config.lr * config.unlocked_lr_scale}] if fast else [])
+        self.optimizer = torch.optim.Adam(groups, lr=config.lr)
         self.starts = starts
         self.tokenizer, self.world_model = tokenizer, world_model
         memory = getattr(world_model, "num_achievements", 0)
