@@ -39,18 +39,20 @@ def main() -> None:
     ckpt = load_checkpoint(args.ckpt)
     env = make_dream_vector_env(ckpt, num_envs=args.envs, store=args.store, horizon=15)
     policy = native_agent_from_checkpoint(ckpt, seed=args.seed).policy
-    obs, _ = env.reset(seed=args.seed)
+    obs, info = env.reset(seed=args.seed)
+    policy.observe_infos(info)
     n = len(ACTION_NAMES)
     paid, taken, confident = np.zeros(n), np.zeros(n), np.zeros(n)
     for _ in range(args.steps):
         actions = policy(obs)
-        obs, rewards, terminated, truncated, _ = env.step(actions)
+        obs, rewards, terminated, truncated, info = env.step(actions)
         np.add.at(paid, actions, np.clip(rewards, 0, None))
         np.add.at(taken, actions, 1)
         np.add.at(confident, actions, (rewards > 0.5).astype(float))
         done = terminated | truncated
         if done.any():
             policy.reset(np.flatnonzero(done))
+        policy.observe_infos(info)
     env.close()
     rows = {ACTION_NAMES[k]: {"steps": int(taken[k]), "paid": float(paid[k]), "rewards_over_0.5": int(confident[k])}
             for k in np.argsort(-paid) if taken[k] > 0}

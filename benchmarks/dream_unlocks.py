@@ -60,10 +60,11 @@ def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool,
     n = segments.burn_in
     env = make_dream_vector_env(ckpt, num_envs=len(rows), horizon=horizon + 1)
     sub = segments.select(rows)
-    obs, _ = env.reset(seed=seed, options={"starts": sub.starts()})
+    obs, info = env.reset(seed=seed, options={"starts": sub.starts()})
     policy = native_agent_from_checkpoint(ckpt, seed=seed).policy if agent else None
     if policy is not None:
         policy.arm_burn_in(sub.frames[:, :n].numpy(), np.ones((len(rows), n), dtype=bool))
+        policy.observe_infos(info)
     alive = np.ones(len(rows), dtype=bool)
     total, paid = np.zeros((len(rows), len(ACHIEVEMENTS))), np.zeros(len(rows))
     for h in range(horizon):
@@ -72,7 +73,9 @@ def dream_unlocks(ckpt, segments, rows: np.ndarray, horizon: int, agent: bool,
         else:
             actions = sub.actions[:, n + h].numpy()
             alive &= sub.valid[:, n + 1 + h].numpy()  # real actions exist only inside the episode
-        obs, rewards, terminated, _, _ = env.step(actions)
+        obs, rewards, terminated, _, info = env.step(actions)
+        if policy is not None:
+            policy.observe_infos(info)
         total += env.dream.last_unlocks.cpu().numpy() & alive[:, None]
         paid += np.asarray(rewards) * alive
         alive &= ~np.asarray(terminated)

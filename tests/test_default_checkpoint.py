@@ -24,12 +24,12 @@ def test_gym_make_without_ckpt_uses_the_default():
     env = gym.make("DeltaIris-Crafter-v0")
     check_env(env.unwrapped)
     agent = native_agent_from_checkpoint(load_checkpoint(DEFAULT))
-    obs, _ = env.reset(seed=0)
+    obs, info = env.reset(seed=0)
     for _ in range(5):
-        obs, reward, terminated, truncated, _ = env.step(agent(obs))
+        obs, reward, terminated, truncated, info = env.step(agent(obs, info))
         assert obs.shape == (64, 64, 3) and np.isfinite(reward)
         if terminated or truncated:
-            obs, _ = env.reset()
+            obs, info = env.reset()
             agent.reset()
 
 

@@ -221,8 +221,11 @@ class SingleEnvAgent:
     def __init__(self, policy: ActorCriticPolicy) -> None:
         self.policy = policy
 
-    def __call__(self, obs: np.ndarray) -> int:
-        """One uint8 (64, 64, 3) observation -> an action."""
+    def __call__(self, obs: np.ndarray, info: dict | None = None) -> int:
+        """One uint8 (64, 64, 3) observation -> an action. `info`: the env's info of that observation (what
+        `reset` / `step` returned with it; a net with `unlocked_input` needs it, or `observe_info` first)."""
+        if info is not None:
+            self.observe_info(info)
         return int(self.policy(obs[None])[0])
 
     def reset(self) -> None:
