@@ -268,10 +268,11 @@ def test_stage_with_memory_writes_a_checkpoint_whose_dream_tracks_unlocks(crafte
     out = tmp_path / "memory.safetensors"
     stage = WorldModelStageConfig(data=crafter_store, out=out, preset="tiny", device="cpu", tokenizer_steps=2,
                                   world_model_steps=3, eval_every=100, eval_batches=1, eval_rollouts=2,
-                                  progress=False, achievement_memory=True)
+                                  progress=False, achievement_memory=True, event_fraction=0.5)
     train_world_model(stage)
     ckpt = load_checkpoint(out)
     assert ckpt.config.world_model.num_achievements == A
+    assert ckpt.config.sampler.event_fraction == 0.5  # half of each batch centred on the store's unlocks / ends
     assert ckpt.tensors["start_bank.unlocked"].shape[-1] == A  # the bank's real starts carry their unlocked sets
     env = gym.make("DeltaIris-Crafter-v0", ckpt=out, device="cpu")
     check_env(env.unwrapped)

@@ -40,6 +40,11 @@ class SamplerConfig:
 
     alpha: float = 5.0
     """Priority exponent: P(episode) proportional to (1 / (1 + visits)) ** alpha."""
+    event_fraction: float = 0.0
+    """Beyond the paper: share of each world-model batch's segments that hold a recorded event (an achievement
+    unlock or an episode's end) at a uniform position, kinds balanced by the square root of their counts
+    (`deltasim.data.event_index`), so that the reward, unlock and termination heads see rare kinds (Crafter's
+    first table: ~1 step in 6 000) many times; the rest of the batch is drawn as the paper does. 0: the paper."""
 
 
 @dataclass

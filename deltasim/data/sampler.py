@@ -13,6 +13,7 @@ import torch
 from einops import rearrange
 
 from deltasim.data.atomic_files import atomic_write
+from deltasim.data.event_index import EventIndex
 from deltasim.data.store import EpisodeStore, StoreError, check_split
 from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits
 
@@ -77,6 +78,7 @@ class SegmentSampler:
         self._counts = {c: np.zeros(0, dtype=np.int64) for c in COMPONENTS}  # dense, indexed by episode id
         self._ids = np.zeros(0, dtype=np.int64)
         self._lengths = np.zeros(0, dtype=np.int64)
+        self._events: EventIndex | None = None  # built on the first event-balanced draw
         self.refresh()
 
     def refresh(self) -> None:
@@ -114,12 +116,16 @@ class SegmentSampler:
         pad: str | None = None,
         update_counts: bool = True,
         newest: int = 0,
+        event_fraction: float = 0.0,
     ) -> Batch:
         """Draw `batch_size` segments of `seq_len` steps for `component`.
 
         pad None means 'both' for tokenizer/world_model and 'left' for actor_critic. `newest` > 0 draws only
         from the `newest` episodes with the highest ids (the most recently added), with the count-based
-        probabilities renormalised over them.
+        probabilities renormalised over them. `event_fraction` (beyond the paper; `SamplerConfig`): that share
+        of the segments, at random rows, holds a recorded event (an unlock or an episode's end, drawn by
+        `EventIndex`: kinds balanced by the square root of their counts) at a uniform position instead of a
+        uniform timestep; the rest are drawn as above. With no events to draw all segments are uniform.
         """
         _check_component(component)
         pad = pad if pad is not None else ("left" if component == "actor_critic" else "both")
@@ -139,6 +145,13 @@ class SegmentSampler:
         pick = rng.choice(len(ids), size=batch_size, p=probs)  # (B,)
         episode_ids, lengths = ids[pick], self._lengths[pick]
         t = rng.integers(0, lengths)  # (B,) uniform timestep within each episode
+        if not 0.0 <= event_fraction <= 1.0:
+            raise ValueError(f"event_fraction must be in [0, 1], got {event_fraction}")
+        n_events = round(event_fraction * batch_size)
+        if n_events:
+            rows, where, steps = self._event_rows(rng, ids, probs, n_events, batch_size)
+            pick[rows], t[rows] = where, steps
+            episode_ids, lengths = ids[pick], self._lengths[pick]
         offset = rng.integers(0, seq_len, size=batch_size)  # (B,)
         if pad == "both":
             start = t - offset
@@ -186,6 +199,23 @@ class SegmentSampler:
             unlocks=torch.from_numpy(unlocks),
             unlocks_known=torch.from_numpy(known),
         )
+
+    def _event_rows(self, rng, ids, probs, n, batch_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows of the batch to centre on events, the events' positions in `ids` and their steps (all empty
+        when no event lies in an episode that may be drawn)."""
+        if self._events is None:
+            self._events = EventIndex(self.store, self.split)
+        else:
+            self._events.refresh()
+        events = self._events.events
+        where = np.searchsorted(ids, events[:, 0])  # ids are sorted
+        allowed = (where < len(ids)) & (ids[np.minimum(where, len(ids) - 1)] == events[:, 0])
+        allowed &= probs[np.minimum(where, len(ids) - 1)] > 0  # e.g. outside `newest`
+        if not allowed.any():
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, empty
+        drawn = self._events.draw(rng, n, allowed)  # (n, 3)
+        return rng.permutation(batch_size)[:n], np.searchsorted(ids, drawn[:, 0]), drawn[:, 1]
 
     def state_dict(self) -> dict:
         """JSON-serialisable state: non-zero counts per component and the RNG state."""

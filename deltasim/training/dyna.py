@@ -223,8 +223,11 @@ class DynaLoop:
         first = self._from_scratch(epoch)
         steps = optim.steps_first_epoch if first else optim.steps_per_epoch
         results = []
+        events = self.config.sampler.event_fraction if name == "world_model" else 0.0
         for _ in tqdm(range(steps), desc=f"epoch {epoch} {name}", disable=not self.options.progress):
-            batch = self.sampler.sample(name, optim.batch_size, optim.seq_len, update_counts=not first)
+            batch = self.sampler.sample(
+                name, optim.batch_size, optim.seq_len, update_counts=not first, event_fraction=events
+            )
             results.append(trainer.train_step(batch))
         run_report.log_scalars(self.writer, f"train/{name}", mean_metrics(results), epoch)
 

@@ -77,6 +77,9 @@ class TrainAgentConfig:
     agent_starts_newest: int | None = None
     """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
     (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
+    event_fraction: float | None = None
+    """World-model override, beyond the paper: share of each world-model batch centred on a recorded unlock or
+    episode end (`SamplerConfig.event_fraction`; presets: 0); at most 1."""
     eval_every: int | None = None
     """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
     eval_episodes: int | None = None
@@ -114,6 +117,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "collect_epsilon": ("dyna", "epsilon", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
+    "event_fraction": ("sampler", "event_fraction", 0),
     "eval_every": ("dyna", "eval_every", 1),
     "eval_episodes": ("dyna", "eval_episodes", 1),
     "imagined_gain_floor": ("world_model", "imagined_gain_floor", 0),
@@ -130,8 +134,8 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
             continue
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
-        if name == "collect_epsilon" and value > 1:
-            raise ValueError(f"--collect-epsilon is a probability, at most 1, got {value}")
+        if name in ("collect_epsilon", "event_fraction") and value > 1:
+            raise ValueError(f"--{name.replace('_', '-')} is a fraction, at most 1, got {value}")
         setattr(getattr(config, section), field_name, value)
 
 

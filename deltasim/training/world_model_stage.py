@@ -224,9 +224,10 @@ class WorldModelStage:
                 self.wm_trainer.use_frozen_tokenizer(self.store)
             elif name == "world_model" and self.config.world_model.decoded_frames_fraction > 0:
                 print("warning: decoded_frames_fraction needs the token cache (--cache-tokens); real frames only")
+            events = self.config.sampler.event_fraction if name == "world_model" else 0.0
             while trainer.steps < total:
                 start = time.perf_counter()
-                batch = self.sampler.sample(name, optim.batch_size, optim.seq_len)
+                batch = self.sampler.sample(name, optim.batch_size, optim.seq_len, event_fraction=events)
                 result = trainer.train_step(batch)
                 self.wall_s += time.perf_counter() - start
                 done += 1

@@ -39,6 +39,9 @@ class WorldModelStageConfig:
     """Crafter, beyond the paper: the world model is told the achievements unlocked so far and predicts which ones
     each action unlocks, so its dream pays each unlock once per episode (`WorldModelConfig.num_achievements`);
     needs a store whose episodes record unlock steps."""
+    event_fraction: float | None = None
+    """Beyond the paper: share of each world-model batch centred on a recorded achievement unlock or episode end,
+    rare kinds drawn more often (`SamplerConfig.event_fraction`; default: the preset's, 0)."""
     eval_every: int = 250
     """Updates between held-out evaluations and saved training states."""
     eval_batches: int = 4
@@ -78,6 +81,8 @@ class WorldModelStageConfig:
         for name, low in (("eval_every", 1), ("eval_batches", 1), ("log_every", 1), ("eval_rollouts", 0)):
             if getattr(self, name) < low:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(self, name)}")
+        if self.event_fraction is not None and not 0.0 <= self.event_fraction <= 1.0:
+            raise ValueError(f"--event-fraction must be in [0, 1], got {self.event_fraction}")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"--threads must be >= 1, got {self.threads}")
 
@@ -97,6 +102,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     if stage.tokenizer_kind == "iris":
         config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
     config.world_model.use_i_tokens = stage.use_i_tokens
+    if stage.event_fraction is not None:
+        config.sampler.event_fraction = stage.event_fraction
     if stage.achievement_memory:
         if env_id != "crafter":
             raise ValueError(f"--achievement-memory is for Crafter stores, this one is {env_id!r}")

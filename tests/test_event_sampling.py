@@ -1,0 +1,97 @@
+"""Event-balanced segment sampling: the event index of a real store, and batches centred on rare events."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from deltasim.data.episode import Episode
+from deltasim.data.event_index import END_KIND, EventIndex
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.data.unlocks import ACHIEVEMENTS
+
+SMALL = (4, 4, 3)
+
+
+def episode(length: int, unlocks: dict[str, int], ended: bool) -> Episode:
+    rewards = np.zeros(length, np.float32)
+    for step in unlocks.values():
+        rewards[step] += 1.0
+    terminated = np.zeros(length, bool)
+    terminated[-1] = ended
+    frames = np.full((length, *SMALL), 7, np.uint8)
+    return Episode.from_arrays(frames, np.arange(length) % 17, rewards, terminated, unlock_steps=unlocks)
+
+
+def store_with(tmp_path, episodes) -> EpisodeStore:
+    store = EpisodeStore.create(tmp_path / "store", env_id="crafter", frame_shape=SMALL)
+    for ep in episodes:
+        store.put(ep, split="train")
+    return store
+
+
+def test_index_lists_unlocks_and_ends_and_balances_kinds_by_sqrt_count(tmp_path) -> None:
+    store = store_with(tmp_path, [episode(30, {"place_table": 7, "wake_up": 3}, ended=True),
+                                  episode(40, {"wake_up": 20}, ended=False),
+                                  episode(25, {}, ended=True)])
+    index = EventIndex(store)
+    table, wake = ACHIEVEMENTS.index("place_table"), ACHIEVEMENTS.index("wake_up")
+    rows = {tuple(r) for r in index.events.tolist()}
+    assert rows == {(0, 7, table), (0, 3, wake), (0, 29, END_KIND), (1, 20, wake), (2, 24, END_KIND)}
+    assert index.kind_counts() == {"place_table": 1, "wake_up": 2, "end": 2}
+    probs = index.probabilities()
+    by_kind = {k: probs[index.events[:, 2] == k].sum() for k in (table, wake, END_KIND)}
+    z = 1 + 2 * math.sqrt(2)  # kind masses 1, sqrt 2, sqrt 2
+    assert by_kind[table] == pytest.approx(1 / z) and by_kind[wake] == pytest.approx(math.sqrt(2) / z)
+    assert probs.sum() == pytest.approx(1.0)
+    store.put(episode(12, {"place_table": 2}, ended=False), split="train")
+    index.refresh()
+    assert index.kind_counts()["place_table"] == 2 and len(index) == 6
+
+
+def test_event_rows_hold_their_event_and_a_rare_kind_is_drawn_often(tmp_path) -> None:
+    # 16 episodes with a sapling each, one with a table: uniform over events would give the table 1/17 of
+    # event rows, sqrt balancing 1 / (1 + 4) = 0.2.
+    episodes = [episode(60, {"collect_sapling": 10 + i}, ended=False) for i in range(16)]
+    episodes.append(episode(60, {"place_table": 33}, ended=False))
+    sampler = SegmentSampler(store_with(tmp_path, episodes), seed=3)
+    table = ACHIEVEMENTS.index("place_table")
+    event_rows = table_rows = 0
+    for _ in range(200):
+        batch = sampler.sample("world_model", 8, 10, event_fraction=0.5, update_counts=False)
+        has_event = batch.unlocks.any(dim=(1, 2))  # (B,)
+        assert int(has_event.sum()) >= 4  # the 4 event rows (uniform rows may hold one too)
+        event_rows += 4
+        table_rows += int(batch.unlocks[:, :, table].any(dim=1).sum())
+    assert 0.12 < table_rows / event_rows < 0.3
+    uniform = sum(int(sampler.sample("world_model", 8, 10, update_counts=False).unlocks[:, :, table].any(dim=1).sum())
+                  for _ in range(200))
+    assert uniform < table_rows / 3
+
+
+def test_event_fraction_zero_is_the_plain_sampler_and_bad_values_fail(tmp_path) -> None:
+    episodes = [episode(50, {"wake_up": 5}, ended=True) for _ in range(4)]
+    store = store_with(tmp_path, episodes)
+    a, b = SegmentSampler(store, seed=1), SegmentSampler(store, seed=1)
+    for _ in range(5):
+        x, y = a.sample("world_model", 6, 9), b.sample("world_model", 6, 9, event_fraction=0.0)
+        assert x.starts.tolist() == y.starts.tolist() and x.episode_ids.tolist() == y.episode_ids.tolist()
+    with pytest.raises(ValueError, match="event_fraction"):
+        a.sample("world_model", 6, 9, event_fraction=1.5)
+
+
+def test_without_events_or_outside_newest_batches_stay_uniform(tmp_path) -> None:
+    store = store_with(tmp_path, [episode(40, {}, ended=False) for _ in range(3)])
+    batch = SegmentSampler(store, seed=0).sample("world_model", 8, 6, event_fraction=1.0)
+    assert batch.mask.any(dim=1).all() and not batch.unlocks.any()
+    store.put(episode(40, {"eat_cow": 15}, ended=False), split="train")  # id 3: the only event
+    sampler = SegmentSampler(store, seed=0)
+    assert sampler.sample("world_model", 8, 6, event_fraction=1.0).unlocks.any(dim=(1, 2)).all()
+    old = sampler.sample("world_model", 8, 6, event_fraction=1.0, newest=1)  # only episode 3 may be drawn
+    assert set(old.episode_ids.tolist()) == {3}
+    store.put(episode(40, {}, ended=False), split="train")  # id 4: newest, no events
+    newest = sampler.sample("world_model", 8, 6, event_fraction=1.0, newest=1)
+    assert set(newest.episode_ids.tolist()) == {4} and not newest.unlocks.any()
