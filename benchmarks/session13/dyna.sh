@@ -4,7 +4,9 @@
 # benchmarks/session12/collect.sh); every epoch collects 1500 real agent steps with 10% uniform random actions,
 # makes 100 world-model updates (the world model is corrected where the agent goes) and 40 actor-critic updates
 # with 30-step rollouts, 10x the entropy bonus and the unlocked-achievement input. Two seeds run side by side,
-# one thread each.
+# one thread each. Session 13 started both and stopped them in epoch 2 (after ~25 min; epoch 1 took ~19 min
+# while the token and decoded-frame caches filled) to free the cores for option_pay.py and the event-balanced world
+# models; run again with the same RUN to resume.
 #   benchmarks/session13/dyna.sh RUN SEED EPOCHS      # run again with the same RUN to resume it
 set -euo pipefail
 cd "$(dirname "$0")/../.."
