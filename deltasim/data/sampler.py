@@ -135,6 +135,8 @@ class SegmentSampler:
             raise ValueError(f"batch_size and seq_len must be >= 1, got {batch_size} and {seq_len}")
         if newest < 0:
             raise ValueError(f"newest must be >= 0, got {newest}")
+        if not 0.0 <= event_fraction <= 1.0:
+            raise ValueError(f"event_fraction must be in [0, 1], got {event_fraction}")
         ids, probs = self.probabilities(component)
         if len(ids) == 0:
             raise StoreError(f"{self.store.root}: no episodes in split {self.split!r} to sample from")
@@ -145,8 +147,6 @@ class SegmentSampler:
         pick = rng.choice(len(ids), size=batch_size, p=probs)  # (B,)
         episode_ids, lengths = ids[pick], self._lengths[pick]
         t = rng.integers(0, lengths)  # (B,) uniform timestep within each episode
-        if not 0.0 <= event_fraction <= 1.0:
-            raise ValueError(f"event_fraction must be in [0, 1], got {event_fraction}")
         n_events = round(event_fraction * batch_size)
         if n_events:
             rows, where, steps = self._event_rows(rng, ids, probs, n_events, batch_size)
