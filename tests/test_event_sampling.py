@@ -95,3 +95,22 @@ def test_without_events_or_outside_newest_batches_stay_uniform(tmp_path) -> None
     store.put(episode(40, {}, ended=False), split="train")  # id 4: newest, no events
     newest = sampler.sample("world_model", 8, 6, event_fraction=1.0, newest=1)
     assert set(newest.episode_ids.tolist()) == {4} and not newest.unlocks.any()
+
+
+def test_batch_rate_ratios_match_what_the_sampler_draws(tmp_path) -> None:
+    # 6 episodes of 80 steps, one wake-up in each of two, every episode ended: q_wake = 1 / (1 + sqrt 3) of the
+    # draws (kind masses sqrt 2 and sqrt 6), p_wake = 2 / 480 per step.
+    episodes = [episode(80, {"wake_up": 30} if i < 2 else {}, ended=True) for i in range(6)]
+    store = store_with(tmp_path, episodes)
+    ratios = EventIndex(store).batch_rate_ratios(0.5, 10)
+    q_wake = math.sqrt(2) / (math.sqrt(2) + math.sqrt(6))
+    assert ratios["wake_up"] == pytest.approx(1 + 0.5 * q_wake / (10 * 2 / 480))
+    assert ratios["end"] == pytest.approx(1 + 0.5 * (1 - q_wake) / (10 * 6 / 480))
+    wake = ACHIEVEMENTS.index("wake_up")
+    counts = {}
+    for fraction in (0.0, 0.5):
+        sampler = SegmentSampler(store, seed=5)
+        counts[fraction] = sum(int(sampler.sample("world_model", 16, 10, event_fraction=fraction,
+                                                  update_counts=False).unlocks[:, :, wake].sum())
+                               for _ in range(1500))
+    assert counts[0.5] / counts[0.0] == pytest.approx(ratios["wake_up"], rel=0.15)

@@ -74,6 +74,22 @@ class EventIndex:
         total = weight.sum()
         return weight / total if total > 0 else weight
 
+    def batch_rate_ratios(self, event_fraction: float, seq_len: int) -> dict[str, float]:
+        """Per kind name: how many times as often an event of that kind sits at a position of a batch whose share
+        `event_fraction` (F) of segments of `seq_len` (T) steps is centred on draws, as at a uniform position:
+        r_k = 1 + F q_k / (T p_k), with q_k the kind's share of the draws and p_k its rate per stored step of the
+        split. A head trained on such batches learns odds r_k times too high for a rare kind; subtracting log r_k
+        from its logit undoes that."""
+        _, lengths = self.store.episode_lengths(self.split)
+        steps = float(lengths.sum())
+        probs, kinds = self.probabilities(), self._events[:, 2]
+        ratios = {}
+        for k, name in enumerate(KIND_NAMES):
+            count = int((kinds == k).sum())
+            if count:
+                ratios[name] = 1.0 + event_fraction * float(probs[kinds == k].sum()) / (seq_len * count / steps)
+        return ratios
+
     def draw(self, rng: np.random.Generator, n: int, allowed: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) events drawn with replacement by `probabilities`; ValueError if none may be drawn."""
         probs = self.probabilities(allowed)
