@@ -81,14 +81,12 @@ class EventIndex:
         split. A head trained on such batches learns odds r_k times too high for a rare kind; subtracting log r_k
         from its logit undoes that."""
         _, lengths = self.store.episode_lengths(self.split)
-        steps = float(lengths.sum())
-        probs, kinds = self.probabilities(), self._events[:, 2]
-        ratios = {}
-        for k, name in enumerate(KIND_NAMES):
-            count = int((kinds == k).sum())
-            if count:
-                ratios[name] = 1.0 + event_fraction * float(probs[kinds == k].sum()) / (seq_len * count / steps)
-        return ratios
+        kinds = self._events[:, 2]
+        counts = np.bincount(kinds, minlength=len(KIND_NAMES))  # events per kind
+        shares = np.bincount(kinds, weights=self.probabilities(), minlength=len(KIND_NAMES))  # q_k
+        rates = counts / float(lengths.sum())  # p_k
+        return {KIND_NAMES[k]: 1.0 + event_fraction * float(shares[k]) / (seq_len * float(rates[k]))
+                for k in np.flatnonzero(counts)}
 
     def draw(self, rng: np.random.Generator, n: int, allowed: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) events drawn with replacement by `probabilities`; ValueError if none may be drawn."""
