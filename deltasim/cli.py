@@ -41,6 +41,12 @@ class Collect:
     actor-critic of `--agent-ckpt` (sampled at temperature 1)."""
     agent_ckpt: Path | None = None
     """Checkpoint whose actor-critic acts when `--epsilon` < 1 (e.g. the shipped one)."""
+    burst_length: int = 0
+    """Random bursts (`deltasim.data.policies.RandomBursts`, needs `--epsilon` < 1): while following the agent,
+    each env starts a burst of this many uniform random actions with probability `--burst-rate` per step
+    (0: no bursts)."""
+    burst_rate: float = 0.0
+    """Probability per step and env of starting a random burst of `--burst-length` actions."""
     threads: int | None = None
     """torch intra-op threads of the agent (default: the cores not busy with other work; README "Threads")."""
     length: int | None = None
@@ -74,6 +80,14 @@ class Collect:
             raise SystemExit(f"--epsilon {self.epsilon} < 1 needs an agent to follow: pass --agent-ckpt PATH")
         if self.length is not None and self.length <= 0:
             raise SystemExit(f"--length must be positive, got {self.length}")
+        if self.burst_length < 0 or not 0.0 <= self.burst_rate <= 1.0:
+            raise SystemExit(
+                f"--burst-length must be >= 0 and --burst-rate in [0, 1], got {self.burst_length}, {self.burst_rate}"
+            )
+        if (self.burst_length > 0) != (self.burst_rate > 0):
+            raise SystemExit("--burst-length and --burst-rate go together: set both or neither")
+        if self.burst_length > 0 and self.epsilon == 1.0:
+            raise SystemExit("random bursts interrupt an agent: pass --epsilon < 1 and --agent-ckpt PATH")
         # the store split is only where episodes go: every env follows its train protocol
         env_kwargs = split_env_kwargs(self.env, "train", self.length)  # atari: --length is max_raw_frames
         try:
@@ -96,6 +110,10 @@ class Collect:
 
                 agent = native_agent_from_checkpoint(resolve_checkpoint(self.agent_ckpt, self.env), seed=self.seed)
                 policy = EpsilonGreedy(agent.policy, self.epsilon, num_actions, seed=self.seed)
+                if self.burst_length > 0:
+                    from deltasim.data.policies import RandomBursts
+
+                    policy = RandomBursts(policy, self.burst_rate, self.burst_length, num_actions, seed=self.seed + 1)
             flush = self.flush_every if self.flush_every > 0 else None
             report = Collector(envs, store, split=self.split, flush_every=flush).collect(
                 policy, num_steps=self.steps, progress=self.progress

@@ -12,7 +12,7 @@ from gymnasium.vector import SyncVectorEnv
 
 from deltasim.cli import main
 from deltasim.data.collector import AtariSummary, Collector, atari_game
-from deltasim.data.policies import EpsilonGreedy, RandomPolicy
+from deltasim.data.policies import EpsilonGreedy, RandomBursts, RandomPolicy
 from deltasim.data.store import EpisodeStore
 from deltasim.envs import make_real_env, make_real_vector_env
 from deltasim.envs.crafter import NUM_ACTIONS
@@ -313,3 +313,64 @@ def test_collect_cli_atari_length_is_the_raw_frame_limit(tmp_path, capsys):
         main([*args, "--steps", "10", "--length", "20"])
     with pytest.raises(SystemExit, match="--length must be positive"):
         main([*args, "--steps", "10", "--length", "0"])
+
+
+def _runs(flags):
+    """Lengths of the complete runs of True in a 1-D bool array (a run still open at the end is left out)."""
+    runs, length = [], 0
+    for flag in flags:
+        if flag:
+            length += 1
+        elif length:
+            runs.append(length)
+            length = 0
+    return runs
+
+
+def test_random_bursts_are_runs_of_the_burst_length_at_the_expected_share():
+    obs = np.zeros((3, 64, 64, 3), np.uint8)
+    bursts = RandomBursts(lambda o: np.full(len(o), 3, np.int64), rate=0.05, length=7, n_actions=NUM_ACTIONS, seed=0)
+    explores, actions = [], []
+    for _ in range(4000):
+        step_actions = bursts(obs)
+        assert step_actions.shape == (3,) and step_actions.dtype == np.int64
+        explores.append(bursts.last_explore.copy())
+        actions.append(step_actions)
+    explores, actions = np.stack(explores), np.stack(actions)  # (4000, 3)
+    assert (actions[~explores] == 3).all()
+    assert len(np.unique(actions[explores])) == NUM_ACTIONS  # bursts are uniform random actions
+    for env in range(3):
+        runs = _runs(explores[:, env])
+        assert len(runs) > 20 and all(run % 7 == 0 for run in runs)  # back-to-back bursts merge
+    assert abs(explores.mean() - bursts.random_share) < 0.05
+    assert 0.2 < bursts.random_share < 0.3  # 0.35 / (0.35 + 0.95)
+    assert (explores[:, 0] != explores[:, 1]).mean() > 0.2  # each env its own coin
+
+
+def test_random_bursts_end_with_the_episode_and_validate():
+    inner = RecordingPolicy()
+    bursts = RandomBursts(inner, rate=1.0, length=50, n_actions=NUM_ACTIONS, seed=0)
+    obs = np.zeros((2, 64, 64, 3), np.uint8)
+    bursts(obs)
+    assert bursts.last_explore.all() and (bursts.remaining == 49).all()
+    bursts.reset(np.array([1]))
+    assert inner.resets == [[1]] and bursts.remaining.tolist() == [49, 0]
+    never = RandomBursts(lambda o: np.full(len(o), 2, np.int64), rate=0.0, length=5, n_actions=NUM_ACTIONS)
+    assert (np.stack([never(obs) for _ in range(50)]) == 2).all() and never.random_share == 0.0
+    for kwargs, match in [({"rate": 1.5}, "rate"), ({"length": 0}, "length"), ({"n_actions": 0}, "n_actions")]:
+        with pytest.raises(ValueError, match=match):
+            RandomBursts(inner, **{"rate": 0.1, "length": 5, "n_actions": NUM_ACTIONS, **kwargs})
+
+
+@pytest.mark.parametrize(
+    "flags, match",
+    [
+        (["--burst-length", "30"], "go together"),
+        (["--burst-length", "30", "--burst-rate", "0.1"], "interrupt an agent"),
+        (["--burst-length", "-1", "--burst-rate", "0.1"], "burst-length"),
+    ],
+)
+def test_collect_cli_rejects_bad_burst_flags(tmp_path, capsys, flags, match):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["collect", "--out", str(tmp_path / "store"), "--steps", "10", *flags])
+    assert match in str(exit_info.value)

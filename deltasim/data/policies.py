@@ -108,3 +108,63 @@ class EpsilonGreedy:
     def observe_infos(self, infos: dict) -> None:
         """Forward to the wrapped policy's `observe_infos` hook, if any."""
         observe_infos(self.policy, infos)
+
+
+class RandomBursts:
+    """Follow `policy`, but each env now and then plays a *burst* of `length` uniform random actions.
+
+    While following the policy, each env starts a burst with probability `rate` per step (its own coin); a
+    burst then replaces the policy's next `length` actions by uniform random ones. Bursts explore from the
+    states the policy reaches, where single random actions (`EpsilonGreedy`) rarely string together a new
+    behaviour (`benchmarks/option_pay.py`: 30 random steps from the shipped Crafter agent's states place a
+    first table about 5 times per 100). Over a long episode a share `rate * length / (rate * length + 1 -
+    rate)` of the actions is random (`random_share`). A new episode ends that env's burst. The wrapped
+    policy is called on every step, so a recurrent policy sees every frame. `last_explore` holds the
+    previous call's random rows, bool `(N,)`.
+    """
+
+    def __init__(self, policy: Policy, rate: float, length: int, n_actions: int, seed: int | None = None) -> None:
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError(f"RandomBursts: rate must be in [0, 1], got {rate}")
+        if length <= 0:
+            raise ValueError(f"RandomBursts: length must be positive, got {length}")
+        if n_actions <= 0:
+            raise ValueError(f"RandomBursts: n_actions must be positive, got {n_actions}")
+        self.policy = policy
+        self.rate = float(rate)
+        self.length = int(length)
+        self.n_actions = n_actions
+        self.rng = np.random.default_rng(seed)
+        self.remaining: np.ndarray | None = None  # (N,) random steps left in each env's burst
+        self.last_explore: np.ndarray | None = None
+
+    @property
+    def random_share(self) -> float:
+        """Expected share of random actions over a long episode."""
+        return self.rate * self.length / (self.rate * self.length + 1.0 - self.rate)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The wrapped policy's actions, replaced by random ones in the envs that are in a burst."""
+        n = len(obs)
+        if self.remaining is None or self.remaining.shape != (n,):
+            self.remaining = np.zeros(n, dtype=np.int64)
+        greedy = np.asarray(self.policy(obs), dtype=np.int64)  # (N,)
+        if greedy.shape != (n,):
+            raise ValueError(f"RandomBursts: wrapped policy returned shape {greedy.shape}, expected ({n},)")
+        start = (self.remaining == 0) & (self.rng.random(n) < self.rate)  # (N,) one coin per idle env
+        self.remaining[start] = self.length
+        explore = self.remaining > 0  # (N,)
+        self.remaining[explore] -= 1
+        random_actions = self.rng.integers(0, self.n_actions, size=n, dtype=np.int64)  # (N,)
+        self.last_explore = explore
+        return np.where(explore, random_actions, greedy)
+
+    def reset(self, env_indices: np.ndarray) -> None:
+        """End the bursts of the envs that start a new episode; forward to the wrapped policy's reset hook."""
+        if self.remaining is not None:
+            self.remaining[np.asarray(env_indices, dtype=np.int64)] = 0
+        reset_policy(self.policy, env_indices)
+
+    def observe_infos(self, infos: dict) -> None:
+        """Forward to the wrapped policy's `observe_infos` hook, if any."""
+        observe_infos(self.policy, infos)
