@@ -129,9 +129,11 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
     options = TrainAgentConfig(preset="tiny", run_dir=tmp_path / "r", collect_steps_first_epoch=64, collect_steps=8,
                                tokenizer_steps_first_epoch=5, tokenizer_steps=1, world_model_steps_first_epoch=6,
                                world_model_steps=2, agent_updates=3, agent_batch=5, entropy_weight=0.01,
-                               agent_starts_newest=7, agent_horizon=30, collect_epsilon=0.1, event_fraction=0.25)
+                               agent_starts_newest=7, agent_horizon=30, collect_epsilon=0.1, event_fraction=0.25,
+                               collect_burst_length=30, collect_burst_rate=0.03)
     _, config, _, _ = resolve_run(options)
     assert config.actor_critic.horizon == 30 and config.dyna.epsilon == 0.1
+    assert (config.dyna.burst_length, config.dyna.burst_rate) == (30, 0.03)
     assert config.sampler.event_fraction == 0.25
     assert (config.dyna.collect_steps_first_epoch, config.dyna.collect_steps_per_epoch) == (64, 8)
     assert (config.tokenizer_optim.steps_first_epoch, config.tokenizer_optim.steps_per_epoch) == (5, 1)
@@ -146,6 +148,11 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "u", agent_horizon=0))
     with pytest.raises(ValueError, match="--collect-epsilon is a fraction"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v", collect_epsilon=1.5))
+    with pytest.raises(ValueError, match="--collect-burst-rate is a fraction"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v3", collect_burst_length=5,
+                                     collect_burst_rate=1.5))
+    with pytest.raises(ValueError, match="go together"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v4", collect_burst_length=5))
     with pytest.raises(ValueError, match="--event-fraction is a fraction"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v2", event_fraction=2.0))
     with pytest.raises(ValueError, match="--agent-unlocked-input is for the native agent"):

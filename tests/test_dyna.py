@@ -276,3 +276,18 @@ def test_play_agent_needs_an_actor_critic(tiny_ckpt):
 
     with pytest.raises(CheckpointError, match="no 'actor_critic' tensors"):
         native_agent_from_checkpoint(load_checkpoint(tiny_ckpt))
+
+
+def test_collection_policy_adds_random_bursts_when_configured():
+    from deltasim.config.training import DynaConfig
+    from deltasim.data.policies import EpsilonGreedy, RandomBursts
+    from deltasim.training.dyna import exploring_policy
+
+    obs = np.zeros((3, 64, 64, 3), np.uint8)
+    agent = lambda o: np.full(len(o), 5, np.int64)  # noqa: E731
+    plain = exploring_policy(agent, DynaConfig(epsilon=0.0), 3, 17, seeds=(0, 1))
+    assert isinstance(plain, EpsilonGreedy) and (plain(obs) == 5).all()
+    bursts = exploring_policy(agent, DynaConfig(epsilon=0.0, burst_length=4, burst_rate=1.0), 3, 17, seeds=(0, 1))
+    assert isinstance(bursts, RandomBursts) and bursts.length == 4
+    actions = np.stack([bursts(obs) for _ in range(40)])  # (40, 3): every step inside a burst at rate 1
+    assert bursts.last_explore.all() and len(np.unique(actions)) > 10

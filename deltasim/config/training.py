@@ -115,6 +115,11 @@ class DynaConfig:
     """Real steps collected by the current policy in each later epoch."""
     epsilon: float = 0.01
     """Per-env probability of a uniform random action during collection (after epoch 1)."""
+    burst_length: int = 0
+    """Beyond the paper: length of the runs of uniform random actions that interrupt the agent during collection
+    (`deltasim.data.policies.RandomBursts`; 0: no bursts)."""
+    burst_rate: float = 0.0
+    """Per-env and step probability that the collecting agent starts a random burst of `burst_length` actions."""
     vectorization: Literal["sync", "async"] = "async"
     """`async`: one worker process per real env; `sync`: all envs in the training process."""
     env_length: int | None = None

@@ -20,9 +20,9 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm.auto import tqdm
 
 from deltasim.checkpoint import save_checkpoint
-from deltasim.config import DeltaIrisConfig
+from deltasim.config import DeltaIrisConfig, DynaConfig
 from deltasim.data.collector import Collector
-from deltasim.data.policies import EpsilonGreedy, RandomPolicy
+from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import require_unlock_steps
@@ -39,6 +39,15 @@ from deltasim.training.run_config import TrainAgentConfig, resolve_run
 from deltasim.training.run_state import PHASES, RunProgress, RunState
 from deltasim.training.state import rng_state, set_rng_state
 from deltasim.training.warm_start import load_weights, seed_store, seeded_frames
+
+
+def exploring_policy(acting: Policy, dyna: DynaConfig, n: int, num_actions: int, seeds: tuple[int, int]) -> Policy:
+    """The agent's collection policy: `acting` with uniform random actions at rate `dyna.epsilon`, and runs of
+    `dyna.burst_length` random actions started at rate `dyna.burst_rate` when bursts are on."""
+    policy: Policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=seeds[0])
+    if dyna.burst_length > 0 and dyna.burst_rate > 0:
+        policy = RandomBursts(policy, dyna.burst_rate, dyna.burst_length, num_actions, seed=seeds[1])
+    return policy
 
 
 class DynaLoop:
@@ -211,7 +220,7 @@ class DynaLoop:
             arm = getattr(acting, "arm_burn_in", None)
             if arm is not None and self.collector.total_steps > 0:
                 arm(*self.collector.recent_frames(self.config.actor_critic.burn_in))
-            policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=self._seed(3, epoch))
+            policy = exploring_policy(acting, dyna, n, num_actions, seeds=(self._seed(3, epoch), self._seed(4, epoch)))
         report = self.collector.collect(policy, num_steps=remaining, progress=self.options.progress)
         headline = dyna_records.log_collect(self.writer, report, self.store.num_frames("train"), epoch)
         self.progress.epoch_metrics.update(headline)

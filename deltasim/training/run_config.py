@@ -72,6 +72,12 @@ class TrainAgentConfig:
     collect_epsilon: float | None = None
     """Budget override: per-env probability of a uniform random action while the agent collects real
     experience (`DynaConfig.epsilon`; presets: 0.01); at most 1."""
+    collect_burst_length: int | None = None
+    """Collection override, beyond the paper: runs of this many uniform random actions interrupt the collecting
+    agent (`DynaConfig.burst_length`, with --collect-burst-rate; presets: 0, none)."""
+    collect_burst_rate: float | None = None
+    """Collection override: per-env and step probability of starting a random burst (`DynaConfig.burst_rate`;
+    presets: 0); at most 1. A rate of 1/L with --collect-burst-length L makes about half the actions random."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
     agent_starts_newest: int | None = None
@@ -115,6 +121,8 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "agent_batch": ("actor_critic", "batch_size", 1),
     "agent_horizon": ("actor_critic", "horizon", 1),
     "collect_epsilon": ("dyna", "epsilon", 0),
+    "collect_burst_length": ("dyna", "burst_length", 0),
+    "collect_burst_rate": ("dyna", "burst_rate", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "event_fraction": ("sampler", "event_fraction", 0),
@@ -134,9 +142,14 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
             continue
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
-        if name in ("collect_epsilon", "event_fraction") and value > 1:
+        if name in ("collect_epsilon", "collect_burst_rate", "event_fraction") and value > 1:
             raise ValueError(f"--{name.replace('_', '-')} is a fraction, at most 1, got {value}")
         setattr(getattr(config, section), field_name, value)
+    if (config.dyna.burst_length > 0) != (config.dyna.burst_rate > 0):
+        raise ValueError(
+            "--collect-burst-length and --collect-burst-rate go together: set both above 0, or neither, got "
+            f"{config.dyna.burst_length} and {config.dyna.burst_rate}"
+        )
 
 
 def check_agent_spec(spec: str) -> None:
