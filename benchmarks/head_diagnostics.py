@@ -33,7 +33,7 @@ from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import segment_bits
 from deltasim.models.build import build_components
-from deltasim.models.reward_readout import calibrated_end_logits
+from deltasim.models.reward_readout import calibrated_end_logits, calibrated_unlock_logits
 from deltasim.training.token_cache import TokenCache
 
 RESULTS = Path(__file__).parent / "results"
@@ -73,7 +73,7 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
             scored = slice(0 if lo == 0 else WINDOW // 2, n)
             pay = wm.expected_rewards(heads.logits_rewards)
             if memory:  # + the expected number of unlocks among the achievements still open
-                pay = pay + (torch.sigmoid(heads.logits_unlocks) * ~unlocked).sum(-1)
+                pay = pay + (torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks)) * ~unlocked).sum(-1)
             out["pred_reward"].append(pay[0, scored].numpy())
             ends = calibrated_end_logits(wm.config, heads.logits_ends).softmax(-1)[0, :, 1]
             out["pred_end"].append(ends[scored].numpy())

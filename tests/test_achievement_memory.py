@@ -4,6 +4,7 @@ unlock head and input, and a dream that pays each unlock once per episode."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -273,6 +274,13 @@ def test_stage_with_memory_writes_a_checkpoint_whose_dream_tracks_unlocks(crafte
     ckpt = load_checkpoint(out)
     assert ckpt.config.world_model.num_achievements == A
     assert ckpt.config.sampler.event_fraction == 0.5  # half of each batch centred on the store's unlocks / ends
+    from deltasim.data.event_index import EventIndex
+
+    ratios = EventIndex(EpisodeStore.open(crafter_store)).batch_rate_ratios(0.5, ckpt.config.world_model_optim.seq_len)
+    shift = ckpt.config.world_model.unlock_prior_shift  # the readout undoes the batches' prior
+    assert len(shift) == A and max(shift) > 0
+    assert {a for a, v in zip(ACHIEVEMENTS, shift, strict=True) if v > 0} == set(ratios) - {"end"}
+    assert ckpt.config.world_model.end_prior_shift == pytest.approx(math.log(ratios.get("end", 1.0)))
     assert ckpt.tensors["start_bank.unlocked"].shape[-1] == A  # the bank's real starts carry their unlocked sets
     env = gym.make("DeltaIris-Crafter-v0", ckpt=out, device="cpu")
     check_env(env.unwrapped)

@@ -114,3 +114,51 @@ def test_batch_rate_ratios_match_what_the_sampler_draws(tmp_path) -> None:
                                                   update_counts=False).unlocks[:, :, wake].sum())
                                for _ in range(1500))
     assert counts[0.5] / counts[0.0] == pytest.approx(ratios["wake_up"], rel=0.15)
+
+
+def test_event_prior_shift_is_the_log_rate_ratio_and_the_readout_undoes_it(tmp_path) -> None:
+    import torch
+
+    from deltasim.config import DeltaIrisConfig, make_config
+    from deltasim.models.reward_readout import (
+        calibrated_end_logits,
+        calibrated_unlock_logits,
+        imagined_unlocks,
+    )
+    from deltasim.training.event_prior import set_event_prior_shift
+
+    store = store_with(tmp_path, [episode(30, {"place_table": 7, "wake_up": 3}, ended=True),
+                                  episode(40, {"wake_up": 20}, ended=False)])
+    config = make_config("tiny")
+    config.world_model.num_achievements = len(ACHIEVEMENTS)
+    config.sampler.event_fraction = 0.25
+    index = EventIndex(store)
+    set_event_prior_shift(config, index)
+    ratios = index.batch_rate_ratios(0.25, config.world_model_optim.seq_len)
+    wm = config.world_model
+    table, wake = ACHIEVEMENTS.index("place_table"), ACHIEVEMENTS.index("wake_up")
+    assert wm.unlock_prior_shift[table] == pytest.approx(math.log(ratios["place_table"]))
+    assert wm.unlock_prior_shift[wake] == pytest.approx(math.log(ratios["wake_up"]))
+    assert wm.unlock_prior_shift[table] > wm.unlock_prior_shift[wake] > 0  # the rarer kind is shown more often
+    assert sum(v != 0 for v in wm.unlock_prior_shift) == 2  # kinds without events: no shift
+    assert wm.end_prior_shift == pytest.approx(math.log(ratios["end"])) and wm.end_prior_shift > 0
+    assert DeltaIrisConfig.from_json(config.to_json()).world_model.unlock_prior_shift == wm.unlock_prior_shift
+
+    logits = torch.zeros(20_000, len(ACHIEVEMENTS))  # raw P(unlock) = 0.5 everywhere
+    calibrated = calibrated_unlock_logits(wm, logits)
+    assert torch.allclose(calibrated[0], -torch.tensor(wm.unlock_prior_shift))
+    unlocked = torch.zeros_like(logits, dtype=torch.bool)
+    drawn = imagined_unlocks(wm, logits, unlocked, torch.Generator().manual_seed(0)).float().mean(0)
+    odds = 1.0 / ratios["place_table"]  # odds 1 divided by r
+    assert drawn[table].item() == pytest.approx(odds / (1 + odds), abs=0.015)
+    assert drawn[ACHIEVEMENTS.index("collect_coal")].item() == pytest.approx(0.5, abs=0.015)
+    end = calibrated_end_logits(wm, torch.zeros(2))
+    assert end[1].item() == pytest.approx(-math.log(wm.end_event_weight) - wm.end_prior_shift)
+
+    config.sampler.event_fraction = 0.0  # uniform batches (e.g. fine-tuning an event-trained model): no shift
+    set_event_prior_shift(config, index)
+    assert wm.unlock_prior_shift == () and wm.end_prior_shift == 0.0
+    assert torch.equal(calibrated_unlock_logits(wm, logits), logits)
+    wm.unlock_prior_shift = (0.1, 0.2)
+    with pytest.raises(ValueError, match="unlock_prior_shift has 2 values"):
+        calibrated_unlock_logits(wm, logits)

@@ -159,6 +159,14 @@ class WorldModelConfig:
     episodes record unlock steps (collected by this version)."""
     unlocks_weight: float = 1.0
     """Weight of the unlock head's loss (sum over achievements of the BCE, mean over real steps)."""
+    unlock_prior_shift: tuple[float, ...] = ()
+    """Readout only (no effect on training): per achievement, subtracted from the unlock head's logit before an
+    imagined unlock is drawn. Event-balanced batches (`SamplerConfig.event_fraction` > 0) show achievement k's
+    unlock r_k times as often as the data, so the head learns odds r_k times too high; the world-model stage
+    and the Dyna loop write log r_k here (`deltasim.training.event_prior`). () = no shift."""
+    end_prior_shift: float = 0.0
+    """Readout only: subtracted from the termination head's `end` logit (with log `end_event_weight`), log r of
+    the episode ends under event-balanced batches; written with `unlock_prior_shift`."""
     decoded_frames_fraction: float = 0.0
     """Share of each training batch's segments whose I-token frames are the frozen tokenizer's open-loop
     decodings of the true tokens (`training.decoded_frame_cache`), the kind of frame the dream feeds back,

@@ -13,6 +13,9 @@ the weight, so the heads over-predict: on held-out Crafter (session-6 world mode
 ones to 1.5x and P(end) to 2.2x the deaths. Every readout here first subtracts log(weight) from the event
 classes' logits (the reward buckets other than the one at 0, the sign classes -1 and +1, the end class),
 which restores calibrated odds (there: 0.84x, 0.89x and 1.19x) and is a no-op for the paper's weights of 1.
+Event-balanced batches (`SamplerConfig.event_fraction`) shift the odds of the unlock and end heads the same way,
+by how much more often they show each kind (`WorldModelConfig.unlock_prior_shift`, `end_prior_shift`, written by
+`deltasim.training.event_prior`); the readouts subtract those shifts too.
 """
 
 from __future__ import annotations
@@ -63,11 +66,24 @@ def calibrated_reward_logits(config: WorldModelConfig, two_hot: TwoHot, logits: 
 
 
 def calibrated_end_logits(config: WorldModelConfig, logits: torch.Tensor) -> torch.Tensor:
-    """Termination logits (..., 2) with the training's `end_event_weight` undone (log of it off the end class)."""
+    """Termination logits (..., 2) with the training's `end_event_weight` and `end_prior_shift` undone (both off
+    the end class)."""
     logits = logits.float()
-    if config.end_event_weight == 1.0:
+    shift = math.log(config.end_event_weight) + config.end_prior_shift
+    if shift == 0.0:
         return logits
-    return logits - torch.tensor([0.0, math.log(config.end_event_weight)], device=logits.device)
+    return logits - torch.tensor([0.0, shift], device=logits.device)
+
+
+def calibrated_unlock_logits(config: WorldModelConfig, logits: torch.Tensor) -> torch.Tensor:
+    """Unlock logits (..., A) with the event-balanced batches' prior undone (`unlock_prior_shift` subtracted)."""
+    logits = logits.float()
+    if not config.unlock_prior_shift:
+        return logits
+    if len(config.unlock_prior_shift) != logits.shape[-1]:
+        raise ValueError(f"unlock_prior_shift has {len(config.unlock_prior_shift)} values, the unlock head "
+                         f"{logits.shape[-1]} logits")
+    return logits - torch.tensor(config.unlock_prior_shift, dtype=logits.dtype, device=logits.device)
 
 
 def expected_rewards(config: WorldModelConfig, two_hot: TwoHot, logits: torch.Tensor) -> torch.Tensor:
@@ -104,10 +120,11 @@ def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
     return sample_categorical(calibrated_end_logits(config, logits), generator).bool()
 
 
-def imagined_unlocks(logits: torch.Tensor, unlocked: torch.Tensor,
+def imagined_unlocks(config: WorldModelConfig, logits: torch.Tensor, unlocked: torch.Tensor,
                      generator: torch.Generator | None = None) -> torch.Tensor:
     """Unlocks of imagined steps (achievement memory): each achievement not in `unlocked` (..., A) bool is
-    unlocked with probability sigmoid(logit) (..., A); one already unlocked never is. -> (..., A) bool."""
-    p = torch.sigmoid(logits.float())
+    unlocked with probability sigmoid(calibrated logit) (..., A); one already unlocked never is. -> (..., A)
+    bool."""
+    p = torch.sigmoid(calibrated_unlock_logits(config, logits))
     draws = torch.rand(p.shape, generator=generator, device=p.device)
     return (draws < p) & ~unlocked

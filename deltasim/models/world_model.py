@@ -247,7 +247,7 @@ class WorldModel(nn.Module):
     def imagined_unlocks(self, logits: torch.Tensor, unlocked: torch.Tensor,
                          generator: torch.Generator | None = None) -> torch.Tensor:
         """Achievements an imagined step unlocks, sampled among those not in `unlocked`: (..., A) -> (...,A) bool."""
-        return reward_readout.imagined_unlocks(logits, unlocked, generator)
+        return reward_readout.imagined_unlocks(self.config, logits, unlocked, generator)
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from deltasim.checkpoint import save_checkpoint
 from deltasim.config import DeltaIrisConfig, DynaConfig
 from deltasim.data.collector import Collector
+from deltasim.data.event_index import EventIndex
 from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
@@ -34,6 +35,7 @@ from deltasim.threads import apply_threads
 from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
+from deltasim.training.event_prior import set_event_prior_shift
 from deltasim.training.optim import resolve_device
 from deltasim.training.run_config import TrainAgentConfig, resolve_run
 from deltasim.training.run_state import PHASES, RunProgress, RunState
@@ -233,6 +235,8 @@ class DynaLoop:
         steps = optim.steps_first_epoch if first else optim.steps_per_epoch
         results = []
         events = self.config.sampler.event_fraction if name == "world_model" else 0.0
+        if name == "world_model":  # the readout undoes the prior of event-balanced batches from this store
+            set_event_prior_shift(self.config, EventIndex(self.store) if events > 0 else None)
         for _ in tqdm(range(steps), desc=f"epoch {epoch} {name}", disable=not self.options.progress):
             batch = self.sampler.sample(
                 name, optim.batch_size, optim.seq_len, update_counts=not first, event_fraction=events

@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from deltasim.checkpoint import save_checkpoint
 from deltasim.data.atomic_files import atomic_write
+from deltasim.data.event_index import EventIndex
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import require_unlock_steps
@@ -39,6 +40,7 @@ from deltasim.training.evaluation import (
     tokenizer_metrics,
     world_model_metrics,
 )
+from deltasim.training.event_prior import set_event_prior_shift
 from deltasim.training.optim import resolve_device
 from deltasim.training.state import load_training_state, rng_state, save_training_state, set_rng_state
 from deltasim.training.warm_start import load_weights
@@ -63,6 +65,8 @@ class WorldModelStage:
         if self.config.world_model.num_achievements:
             for split in ("train", "test"):  # the held-out losses read the test split's unlocks too
                 require_unlock_steps(self.store, split)
+        events = EventIndex(self.store) if self.config.sampler.event_fraction > 0 else None
+        set_event_prior_shift(self.config, events)  # the readout undoes event-balanced batches' prior
         torch.manual_seed(stage.seed)
         self.components: WorldModelComponents = build_components(self.config).to(self.device)
         if stage.init_from is not None:
