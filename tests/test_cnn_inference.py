@@ -129,3 +129,97 @@ def test_training_row_chunks_same_values_and_gradients(monkeypatch):
     assert torch.allclose(chunked, whole, atol=1e-5)
     for a, b in zip(chunked_grads, whole_grads, strict=True):
         assert (a - b).norm() <= 1e-4 * b.norm()  # summation order differs: float rounding only
+
+
+def _trainer_pair(kind: str, crafter_store):
+    """Two identical trainers of the tiny preset (NCHW and the CPU training layout) and one real batch."""
+    import copy
+
+    from deltasim.config import make_config
+    from deltasim.data.sampler import SegmentSampler
+    from deltasim.data.store import EpisodeStore
+    from deltasim.models.build import build_components
+    from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
+
+    config = make_config("tiny")
+    torch.manual_seed(0)
+    components = build_components(config)
+    sampler = SegmentSampler(EpisodeStore.open(crafter_store), "train", alpha=5.0, seed=0)
+    trainers = []
+    for layout in (False, True):
+        tokenizer = copy.deepcopy(components.tokenizer)
+        if kind == "tokenizer":
+            trainer = TokenizerTrainer(tokenizer, config.tokenizer_optim, torch.device("cpu"), False)
+        else:
+            trainer = WorldModelTrainer(copy.deepcopy(components.world_model), tokenizer, config.world_model_optim,
+                                        torch.device("cpu"), False)
+        trainer.cpu_layout = layout
+        trainers.append(trainer)
+    optim = config.tokenizer_optim if kind == "tokenizer" else config.world_model_optim
+    return trainers, sampler.sample(kind, optim.batch_size, optim.seq_len)
+
+
+@pytest.mark.parametrize("kind", ["tokenizer", "world_model"])
+def test_training_layout_steps_equal_nchw_steps(kind, crafter_store, monkeypatch):
+    """The CPU training layout (channels_last convs + the fused GroupNorm + SiLU backward) gives the NCHW
+    trainer's loss and gradients, uses the kernel's backward, and leaves the weights NCHW."""
+    from deltasim.models import fused_norm
+
+    calls = []
+    real_apply = fused_norm.GroupNormSiLU.apply
+    monkeypatch.setattr(fused_norm.GroupNormSiLU, "apply", lambda *a: calls.append(1) or real_apply(*a))
+    (plain, fast), batch = _trainer_pair(kind, crafter_store)
+    results = []
+    for trainer in (plain, fast):
+        torch.manual_seed(0)  # the same random draws (codebook revival, open-loop rows) for both
+        results.append(trainer.train_step(batch))
+    assert results[1].loss == pytest.approx(results[0].loss, rel=1e-4, abs=1e-6)
+    assert results[1].grad_norm == pytest.approx(results[0].grad_norm, rel=1e-3)
+    assert calls, "the training layout must run the fused kernel with autograd"
+    assert all(_layouts(fast.module)), "weights must be contiguous again after the step"
+    scale = results[0].grad_norm
+    for a, b in zip(fast.module.parameters(), plain.module.parameters(), strict=True):
+        if b.grad is not None:  # (Adam's first step is ~lr * sign(grad): weights are compared through grads)
+            torch.testing.assert_close(a.grad.contiguous(), b.grad, atol=1e-4 * scale, rtol=1e-3)
+    n_calls = len(calls)
+    fast.cpu_layout = False
+    fast.train_step(batch)
+    assert len(calls) == n_calls  # off: PyTorch's ops only
+
+
+def test_actor_critic_trains_in_the_layout_with_equal_gradients(tiny_ckpt, crafter_store, monkeypatch):
+    """The actor-critic's encoder trains channels_last with the kernel's backward: same loss and gradients as
+    NCHW from the same seeds, and its weights NCHW again after the update."""
+    import copy
+
+    from deltasim.checkpoint import load_checkpoint
+    from deltasim.config import make_config
+    from deltasim.data.sampler import SegmentSampler
+    from deltasim.data.store import EpisodeStore
+    from deltasim.dream.registration import load_components
+    from deltasim.dream.starts import StoreStarts
+    from deltasim.models import fused_norm
+    from deltasim.models.actor_critic import ActorCritic
+    from deltasim.training.actor_critic_trainer import ActorCriticTrainer
+
+    calls = []
+    real_apply = fused_norm.GroupNormSiLU.apply
+    monkeypatch.setattr(fused_norm.GroupNormSiLU, "apply", lambda *a: calls.append(1) or real_apply(*a))
+    components = load_components(load_checkpoint(tiny_ckpt), "cpu")
+    config = make_config("tiny").actor_critic
+    torch.manual_seed(0)
+    net = ActorCritic(config)
+    results, trainers = [], []
+    for layout in (False, True):
+        sampler = SegmentSampler(EpisodeStore.open(crafter_store), "train", alpha=5.0, seed=0)  # same starts
+        trainer = ActorCriticTrainer(copy.deepcopy(net), components.tokenizer, components.world_model,
+                                     StoreStarts(sampler, config.burn_in), config, "cpu", seed=0)
+        trainer.cpu_layout = layout
+        results.append(trainer.train_step())
+        trainers.append(trainer)
+    assert calls and all(_layouts(trainers[1].online))
+    assert results[1].loss == pytest.approx(results[0].loss, rel=1e-3, abs=1e-5)
+    assert results[1].grad_norm == pytest.approx(results[0].grad_norm, rel=1e-3)
+    grads = [[p.grad for p in t.online.encoder.parameters()] for t in trainers]
+    for a, b in zip(*grads[::-1], strict=True):
+        torch.testing.assert_close(a.contiguous(), b, atol=1e-4 * results[0].grad_norm, rtol=1e-3)

@@ -1,4 +1,5 @@
-"""The fused GroupNorm + SiLU CPU kernel: equal to PyTorch's two ops, used only where it is allowed."""
+"""The fused GroupNorm + SiLU CPU kernel: equal to PyTorch's two ops (values and gradients), used only where it is
+allowed."""
 
 from __future__ import annotations
 
@@ -76,10 +77,6 @@ def test_falls_back_to_pytorch_outside_its_domain():
         assert not fused_applies(norm, x)  # not enabled
         assert torch.equal(group_norm_silu(norm, x), expected)
     with fused_group_norm_silu():
-        assert not fused_applies(norm, x)  # autograd on: training never takes the kernel
-        out = group_norm_silu(norm, x.requires_grad_())
-        out.sum().backward()
-        assert x.grad is not None and torch.equal(out.detach(), expected.detach())
         with torch.no_grad():
             assert not fused_applies(norm, x.detach().contiguous())  # NCHW
             assert not fused_applies(norm, x.detach().double())
@@ -102,3 +99,49 @@ def test_norm_silu_sequential_is_a_plain_sequential_with_a_fast_path():
         with fused_group_norm_silu():
             got = fast(x.contiguous(memory_format=CL))
     torch.testing.assert_close(got, expected, atol=2e-5, rtol=1e-5)
+
+
+def _float64_grads(norm: nn.GroupNorm, x: torch.Tensor, grad: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """(dx, dweight, dbias) of sum(grad * silu(group_norm(x))) in float64."""
+    xd = x.detach().double().requires_grad_()
+    wd, bd = (p.detach().double().requires_grad_() for p in (norm.weight, norm.bias))
+    out = nn.functional.silu(nn.functional.group_norm(xd, norm.num_groups, wd, bd, norm.eps))
+    return torch.autograd.grad(out, (xd, wd, bd), grad.double())
+
+
+@pytest.mark.parametrize(
+    ("shape", "groups"),
+    [((3, 16, 64, 64), 4), ((2, 8, 9, 9), 8), ((2, 12, 5, 7), 3), ((2, 64, 8, 8), 16), ((2, 8, 3, 3), 1)],
+)
+def test_fused_training_gradients_equal_float64(shape, groups):
+    """With autograd on, the kernel's backward gives PyTorch's gradients of x, weight and bias (vs float64)."""
+    norm = _norm(groups, shape[1])
+    gen = torch.Generator().manual_seed(3)
+    x = (torch.randn(shape, generator=gen) * 2 + 0.5).contiguous(memory_format=CL).requires_grad_()
+    grad = torch.randn(shape, generator=gen)
+    with fused_group_norm_silu():
+        assert fused_applies(norm, x)
+        out = group_norm_silu(norm, x)
+    assert type(out.grad_fn).__name__ == "GroupNormSiLUBackward"  # the kernel's backward, not PyTorch's ops
+    torch.testing.assert_close(out, _float64_reference(norm, x), atol=2e-5, rtol=1e-5)
+    got = torch.autograd.grad(out, (x, norm.weight, norm.bias), grad)
+    assert got[0].is_contiguous(memory_format=CL)
+    for mine, expected in zip(got, _float64_grads(norm, x, grad), strict=True):
+        torch.testing.assert_close(mine.double(), expected, atol=1e-5 * float(expected.abs().max()), rtol=1e-4)
+
+
+def test_fused_training_through_a_conv_stack_matches_pytorch():
+    """A NormSiLUSequential trained channels_last with the kernel gets PyTorch's NCHW loss and gradients."""
+    torch.manual_seed(4)
+    layers = [nn.Conv2d(3, 8, 3, padding=1), nn.GroupNorm(4, 8), nn.SiLU(), nn.Conv2d(8, 8, 3, padding=1)]
+    net = NormSiLUSequential(*layers)
+    x = torch.randn(3, 3, 16, 16)
+    plain_loss = net(x).square().mean()
+    plain = torch.autograd.grad(plain_loss, list(net.parameters()))
+    net.to(memory_format=CL)
+    with fused_group_norm_silu():
+        fast_loss = net(x).square().mean()
+    fast = torch.autograd.grad(fast_loss, list(net.parameters()))
+    torch.testing.assert_close(fast_loss, plain_loss, atol=1e-5, rtol=1e-5)
+    for a, b in zip(fast, plain, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)

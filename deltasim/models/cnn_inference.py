@@ -1,20 +1,25 @@
-"""Running the frame CNNs fast at inference time: channels_last weights and row chunks.
+"""Running the frame CNNs fast on CPU: channels_last weights and row chunks, at inference and training time.
 
 On CPU, oneDNN convolutions run 1.3-1.7x faster on channels_last (NHWC) tensors, and a batch of a few
 hundred 64x64 frames is faster in chunks of ~32 rows whose activations stay in cache than in one call
-(`benchmarks/imagination.py`). Training is ~13% *slower* with channels_last weights here, so the dream
-switches the layout only while it runs (`channels_last_convs`) and gives the weights back as they were;
-the parameters stay the same objects (optimizers keep their references) and checkpoints are saved
-contiguous either way. A convolution's output follows its weight's layout, so inputs need no change.
+(`benchmarks/imagination.py`). A training step of an 8- or 16-channel 3x3 convolution is ~2x faster
+channels_last (`benchmarks/conv_ceiling.py`), but PyTorch's GroupNorm backward is ~10x slower there, so the
+trainers take channels_last only together with the fused GroupNorm + SiLU kernel and its backward
+(`training_layout`, `deltasim.models.fused_norm`). Either way the layout is switched only inside a block
+(`channels_last_convs`) and the weights are given back as they were; the parameters stay the same objects
+(optimizers keep their references) and checkpoints are saved contiguous. A convolution's output follows its
+weight's layout, so inputs need no change.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 import torch
 from torch import nn
+
+from deltasim.models.fused_norm import fused_group_norm_silu
 
 
 def _conv_weights(modules: tuple[nn.Module | None, ...]) -> Iterator[nn.Parameter]:
@@ -44,6 +49,18 @@ def channels_last_convs(*modules: nn.Module | None, enabled: bool = True) -> Ite
     finally:
         for weight in converted:
             weight.data = weight.data.contiguous()
+
+
+@contextmanager
+def training_layout(*modules: nn.Module | None, device: torch.device | str, enabled: bool = True) -> Iterator[None]:
+    """Context for a training step on CPU: `modules`' conv weights channels_last and the fused GroupNorm + SiLU
+    kernel (forward and backward) allowed, both restored after; a no-op on other devices or with
+    `enabled=False`. Values and gradients are PyTorch's to float rounding (`tests/test_cnn_inference.py`)."""
+    with ExitStack() as stack:
+        if enabled and torch.device(device).type == "cpu":
+            stack.enter_context(channels_last_convs(*modules))
+            stack.enter_context(fused_group_norm_silu())
+        yield
 
 
 def convert_channels_last(*modules: nn.Module | None) -> None:

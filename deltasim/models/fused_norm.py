@@ -1,4 +1,4 @@
-"""GroupNorm followed by SiLU as one fused CPU kernel, for the dream's frame CNNs at inference time.
+"""GroupNorm followed by SiLU as one fused CPU kernel, for the frame CNNs on channels_last maps.
 
 In a `cpu`-preset imagined step, GroupNorm + SiLU take ~25% of the time (PyTorch runs them as two ops with an
 intermediate tensor, SiLU with an accurate exp). `csrc/group_norm_silu.cpp` reads the activations twice for
@@ -9,9 +9,12 @@ torch version and interpreter; a build killed half-way never blocks later ones, 
 GroupNorm, which loses ~1e-3 on flat image regions (channels whose mean is far above their spread).
 
 The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
-CPU), and even then it only runs for no-grad, float32, CPU, channels_last inputs. Everywhere else, and when
-the kernel cannot be built (a warning says why, once), `group_norm_silu` is `silu(group_norm(x))`. Training
-never sees it.
+CPU, and so do the trainers' `cpu_training_layout`), and even then it only runs for float32, CPU, channels_last
+inputs. With gradients enabled it runs as `GroupNormSiLU`, an autograd Function whose backward is the kernel's
+`group_norm_silu_backward` (two passes per sample): PyTorch's own GroupNorm backward is ~10x slower on
+channels_last maps than on NCHW ones on these CPUs, which is what kept training off the faster channels_last
+convolutions (`benchmarks/conv_ceiling.py`). Everywhere else, and when the kernel cannot be built (a warning says
+why, once), `group_norm_silu` is `silu(group_norm(x))`.
 """
 
 from __future__ import annotations
@@ -146,7 +149,6 @@ def fused_applies(norm: nn.GroupNorm, x: torch.Tensor) -> bool:
     """Whether `group_norm_silu(norm, x)` would take the fused kernel (before trying to build it)."""
     return (
         getattr(_state, "enabled", False)
-        and not torch.is_grad_enabled()
         and x.device.type == "cpu"
         and x.dtype == torch.float32
         and x.dim() == 4
@@ -155,11 +157,32 @@ def fused_applies(norm: nn.GroupNorm, x: torch.Tensor) -> bool:
     )
 
 
+class GroupNormSiLU(torch.autograd.Function):
+    """silu(group_norm(x)) on a channels_last float32 CPU map with the fused kernel's forward and backward
+    (first-order gradients of x, weight and bias; no double backward)."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, groups: int, eps: float, kernel):  # (N, C, H, W) channels_last
+        y, mean, rstd = kernel.group_norm_silu_train(x, groups, weight, bias, eps)  # mean, rstd: (N, groups)
+        ctx.save_for_backward(x, weight, bias, mean, rstd)
+        ctx.groups, ctx.kernel = groups, kernel
+        return y
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_out):
+        x, weight, bias, mean, rstd = ctx.saved_tensors
+        dx, dweight, dbias = ctx.kernel.group_norm_silu_backward(grad_out, x, mean, rstd, ctx.groups, weight, bias)
+        return dx, dweight, dbias, None, None, None
+
+
 def group_norm_silu(norm: nn.GroupNorm, x: torch.Tensor) -> torch.Tensor:
     """silu(norm(x)) for (N, C, H, W) `x`; fused (same layout out) where `fused_applies`, else PyTorch's ops."""
     if fused_applies(norm, x):
         kernel = load_kernel()
         if kernel is not None:
+            if torch.is_grad_enabled() and (x.requires_grad or norm.weight.requires_grad):
+                return GroupNormSiLU.apply(x, norm.weight, norm.bias, norm.num_groups, norm.eps, kernel)
             return kernel.group_norm_silu(x, norm.num_groups, norm.weight, norm.bias, norm.eps)
     return nn.functional.silu(norm(x))
 

@@ -20,6 +20,7 @@ from deltasim.config import ActorCriticConfig
 from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.starts import StartBank, StartContexts, StartSource
 from deltasim.models.actor_critic import ActorCritic, frames_from_uint8, make_target_network, polyak_update
+from deltasim.models.cnn_inference import training_layout
 from deltasim.training.actor_critic_loss import rollout_loss
 from deltasim.training.component_trainer import StepResult
 from deltasim.training.optim import optimizer_step
@@ -78,6 +79,9 @@ class ActorCriticTrainer:
         self.generator.manual_seed(seed + 1)
         self._rng = np.random.default_rng(seed + 2)
         self.steps = 0
+        self.cpu_layout = True
+        """On CPU, the actor-critic's encoder trains channels_last with the fused GroupNorm + SiLU kernel
+        (`cnn_inference.training_layout`); False: PyTorch's NCHW ops."""
 
     def sample_contexts(self) -> StartContexts:
         """`batch_size` real contexts of burn_in transitions from the start source."""
@@ -85,7 +89,9 @@ class ActorCriticTrainer:
 
     def train_step(self, contexts: StartContexts | None = None) -> StepResult:
         """One update: imagine from `contexts` (sampled when None), Polyak the target, step Adam."""
-        with self.env.cnn_layout():  # tokenizer and world model are frozen here: one layout switch
+        # tokenizer and world model are frozen here: one layout switch; the actor-critic's encoder trains in it
+        with self.env.cnn_layout(), training_layout(self.online, self.target, device=self.device,
+                                                    enabled=self.cpu_layout):
             return self._train_step(contexts)
 
     def _train_step(self, contexts: StartContexts | None) -> StepResult:

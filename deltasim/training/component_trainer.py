@@ -13,6 +13,7 @@ from torch import nn
 
 from deltasim.config import OptimConfig
 from deltasim.data.sampler import Batch
+from deltasim.models.cnn_inference import training_layout
 from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.optim import autocast, make_adamw, optimizer_step
 from deltasim.training.token_cache import TokenCache
@@ -53,6 +54,13 @@ class ComponentTrainer:
         self.steps = 0
         self.total_steps: int | None = None
         """The run's planned updates, where known: the cool-down (`cooldown_fraction`) ends there."""
+        self.cpu_layout = True
+        """On CPU, run each step with channels_last convolutions and the fused GroupNorm + SiLU kernel
+        (`cnn_inference.training_layout`; same values to float rounding); False: PyTorch's NCHW ops."""
+
+    def layout_modules(self) -> tuple[nn.Module, ...]:
+        """The modules whose convolutions a step runs (switched to channels_last by `training_layout`)."""
+        return (self.module,)
 
     def learning_rate(self) -> float:
         """The learning rate of the next update: linear warm-up over `warmup_steps`, then `lr`, then (with
@@ -74,9 +82,10 @@ class ComponentTrainer:
         batch = batch.to(self.device)
         for group in self.optimizer.param_groups:
             group["lr"] = self.learning_rate()
-        with autocast(self.device, self.bf16):
-            losses = self.losses(batch)
-        norm = optimizer_step(losses.total, self.module, self.optimizer, self.config.grad_clip)
+        with training_layout(*self.layout_modules(), device=self.device, enabled=self.cpu_layout):
+            with autocast(self.device, self.bf16):
+                losses = self.losses(batch)
+            norm = optimizer_step(losses.total, self.module, self.optimizer, self.config.grad_clip)
         self.steps += 1
         self.module.eval()
         return StepResult(loss=float(losses.total.detach()), grad_norm=norm, metrics=_floats(losses))
@@ -85,7 +94,8 @@ class ComponentTrainer:
     def eval_losses(self, batch: Batch) -> dict[str, float]:
         """Loss terms and metrics on `batch` in eval mode (fp32, no codebook update)."""
         self.module.eval()
-        return _floats(self.losses(batch.to(self.device)))
+        with training_layout(*self.layout_modules(), device=self.device, enabled=self.cpu_layout):
+            return _floats(self.losses(batch.to(self.device)))
 
 
 class TokenizerTrainer(ComponentTrainer):
@@ -111,6 +121,10 @@ class WorldModelTrainer(ComponentTrainer):
         self.decoded_frames: DecodedFrameCache | None = None
         """Set (by a caller that froze the tokenizer) so that the first `decoded_frames_fraction` of each
         training batch's segments get the tokenizer's open-loop decoded frames as I-token inputs."""
+
+    def layout_modules(self) -> tuple[nn.Module, ...]:
+        """The world model and the tokenizer that encodes (or decodes) its batches."""
+        return (self.module, self.tokenizer)
 
     def use_frozen_tokenizer(self, store) -> None:
         """The tokenizer will not change again: read each episode's tokens (and, with decoded_frames_fraction
