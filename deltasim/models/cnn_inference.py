@@ -2,8 +2,8 @@
 
 On CPU, oneDNN convolutions run 1.3-1.7x faster on channels_last (NHWC) tensors, and a batch of a few
 hundred 64x64 frames is faster in chunks of ~32 rows whose activations stay in cache than in one call
-(`benchmarks/imagination.py`). A training step of an 8- or 16-channel 3x3 convolution is ~2x faster
-channels_last (`benchmarks/conv_ceiling.py`), but PyTorch's GroupNorm backward is ~10x slower there, so the
+(`benchmarks/imagination.py`). A training step of an 8- to 64-channel 3x3 convolution is 1.3-2.9x faster
+channels_last (`benchmarks/conv_ceiling.py`), but PyTorch's GroupNorm + SiLU is 1.3-5x slower there, so the
 trainers take channels_last only together with the fused GroupNorm + SiLU kernel and its backward
 (`training_layout`, `deltasim.models.fused_norm`). Either way the layout is switched only inside a block
 (`channels_last_convs`) and the weights are given back as they were; the parameters stay the same objects

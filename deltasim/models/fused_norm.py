@@ -9,11 +9,11 @@ torch version and interpreter; a build killed half-way never blocks later ones, 
 GroupNorm, which loses ~1e-3 on flat image regions (channels whose mean is far above their spread).
 
 The fused path is off unless a caller turns it on with `fused_group_norm_silu()` (the dream env does, on
-CPU, and so do the trainers' `cpu_training_layout`), and even then it only runs for float32, CPU, channels_last
-inputs. With gradients enabled it runs as `GroupNormSiLU`, an autograd Function whose backward is the kernel's
-`group_norm_silu_backward` (two passes per sample): PyTorch's own GroupNorm backward is ~10x slower on
-channels_last maps than on NCHW ones on these CPUs, which is what kept training off the faster channels_last
-convolutions (`benchmarks/conv_ceiling.py`). Everywhere else, and when the kernel cannot be built (a warning says
+CPU, and so do the trainers' `cnn_inference.training_layout`), and even then it only runs for float32, CPU,
+channels_last inputs. With gradients enabled it runs as `GroupNormSiLU`, an autograd Function whose backward is
+the kernel's `group_norm_silu_backward` (two passes per sample): PyTorch's own GroupNorm + SiLU forward and
+backward are 1.3-5x slower on channels_last maps than on NCHW ones on these CPUs (the fused pair about matches
+NCHW), which is what kept training off the faster channels_last convolutions (`benchmarks/conv_ceiling.py`). Everywhere else, and when the kernel cannot be built (a warning says
 why, once), `group_norm_silu` is `silu(group_norm(x))`.
 """
 

@@ -6,7 +6,7 @@
 // exp (exp_u20). Rows (samples) run in parallel.
 // Training: `group_norm_silu_train` also returns each (sample, group)'s mean and 1/std, and
 // `group_norm_silu_backward` takes the output gradient to the gradients of x, weight and bias in two passes per
-// sample (PyTorch's GroupNorm backward on channels_last maps is ~10x slower than on NCHW ones here).
+// sample (PyTorch's GroupNorm + SiLU on channels_last maps is 1.3-5x slower than on NCHW ones here).
 // Built on first use by deltasim/models/fused_norm.py, which wraps the pair in an autograd Function.
 #include <torch/extension.h>
 
