@@ -94,3 +94,23 @@ def test_warm_start_bad_input(source_run, tmp_path):
         DynaLoop(TrainAgentConfig(run_dir=tmp_path / "b", init_from=ckpt, init_store=tmp_path, progress=False))
     with pytest.raises(Exception, match="missing.safetensors"):
         DynaLoop(TrainAgentConfig(run_dir=tmp_path / "c", init_from=tmp_path / "missing.safetensors"))
+
+
+def test_the_loop_writes_the_event_prior_of_its_grown_store(source_run, crafter_store, tmp_path):
+    """With event-balanced world-model batches the loop sets the readout's prior shift from its own store (as it
+    is at the world-model phase, after this epoch's collection) into the checkpoint it writes."""
+    from deltasim.data.event_index import EventIndex
+    from deltasim.training.event_prior import event_prior_shift
+
+    options = TrainAgentConfig(
+        run_dir=tmp_path / "events", device="cpu", progress=False, epochs=1,
+        init_from=source_run / "latest.safetensors", init_store=crafter_store, collect_steps=40,
+        tokenizer_steps=0, world_model_steps=2, agent_updates=0, achievement_memory=True, event_fraction=0.5,
+    )
+    DynaLoop(options).run()
+    ckpt = load_checkpoint(tmp_path / "events" / "latest.safetensors")
+    wm = ckpt.config.world_model
+    store = EpisodeStore.open(tmp_path / "events" / "store")
+    unlocks, end = event_prior_shift(EventIndex(store), 0.5, ckpt.config.world_model_optim.seq_len, 22)
+    assert len(wm.unlock_prior_shift) == 22 and max(unlocks) > 0  # the random play's unlocks are oversampled
+    assert wm.unlock_prior_shift == pytest.approx(unlocks) and wm.end_prior_shift == pytest.approx(end)
