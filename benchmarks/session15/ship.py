@@ -1,0 +1,26 @@
+"""Session 15: the shipped checkpoint = the last checkpoint of the Dyna run of `benchmarks/session15/dyna.sh`
+(tokenizer, world model, start bank and native agent, all from that run), with provenance naming the file it was
+warm-started from (session 14's shipped checkpoint) and that file's own provenance.
+
+    .venv/bin/python benchmarks/session15/ship.py runs/s15/dyna/latest.safetensors OLD_SHIPPED OUT
+"""
+import sys
+
+from deltasim.checkpoint import load_checkpoint, save_checkpoint
+from deltasim.models.actor_critic import ActorCritic
+from deltasim.models.build import build_components
+
+run_path, old_path, out = sys.argv[1:4]
+run, old = load_checkpoint(run_path), load_checkpoint(old_path)
+components = build_components(run.config)
+for name in ("tokenizer", "world_model"):
+    run.load_into(name, components.modules()[name])
+net = ActorCritic(run.config.actor_critic)
+run.load_into("actor_critic", net)
+bank = {k: v for k, v in run.tensors.items() if k.startswith("start_bank.")}
+provenance = {**run.provenance, "command": "benchmarks/session15/dyna.sh runs/s15/dyna 0 6",
+              "init_from": "checkpoints/crafter-cpu.safetensors of session 14", "init_store": "runs/s14/mix",
+              "init_from_provenance": old.provenance}
+save_checkpoint(out, run.config, {**components.modules(), "actor_critic": net}, extra_tensors=bank,
+                provenance=provenance)
+print("wrote", out)
