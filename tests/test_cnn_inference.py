@@ -142,6 +142,9 @@ def _trainer_pair(kind: str, crafter_store):
     from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
 
     config = make_config("tiny")
+    # The max-pixel loss term sends its whole gradient to one pixel: a rounding-level difference between the
+    # layouts can move the maximum to another pixel and change the gradient by a few %, so it is off here.
+    config.tokenizer.max_pixel_weight = 0.0
     torch.manual_seed(0)
     components = build_components(config)
     sampler = SegmentSampler(EpisodeStore.open(crafter_store), "train", alpha=5.0, seed=0)
@@ -177,8 +180,8 @@ def test_training_layout_steps_equal_nchw_steps(kind, crafter_store, monkeypatch
     assert results[1].grad_norm == pytest.approx(results[0].grad_norm, rel=1e-3)
     assert calls, "the training layout must run the fused kernel with autograd"
     assert all(_layouts(fast.module)), "weights must be contiguous again after the step"
-    # Weights are compared through their gradients (Adam's first step is ~lr * sign(grad)), as one vector: a
-    # rounding-level difference can flip a near-tied Δ-token, which moves a few codebook-side entries.
+    # Weights are compared through their gradients (Adam's first step is ~lr * sign(grad)), as one vector: some
+    # entries are zero by construction (biases before the batch-standardised codes) and hold rounding noise.
     grads = [torch.cat([p.grad.flatten() for p in t.module.parameters() if p.grad is not None]) for t in (plain, fast)]
     assert float((grads[1] - grads[0]).norm()) < 0.01 * float(grads[0].norm())
     n_calls = len(calls)
