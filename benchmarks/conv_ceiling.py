@@ -10,10 +10,10 @@ gradient (what the dream runs) and the forward + backward of a training step (gr
 and channels_last, median of 7 after a warm-up, FLOPs counted by `FlopCounterMode`, against the same peak probe
 as `training_speed.py` (faster of a 2048^3 matmul and a 64-channel channels_last conv, before and after). A
 width whose training step alone stays under 50% of the peak bounds every update built from it. Beside it, the
-GroupNorm + SiLU pair of the same maps (the presets' groups: one channel per group at width 8, as the I-token CNN
-and the actor-critic encoder; four channels per group otherwise, as the tokenizer), forward + backward in ms: PyTorch's ops
-on NCHW and on channels_last maps, and the fused kernel with its backward (`deltasim.models.fused_norm`). Run it
-alone (the load average is recorded).
+GroupNorm + SiLU pair of the same maps (the presets' groups: one channel per group at width 8, as the I-token
+CNN and the actor-critic encoder; four channels per group otherwise, as the tokenizer), forward + backward in ms:
+PyTorch's ops on NCHW and on channels_last maps, and the fused kernel with its backward
+(`deltasim.models.fused_norm`). Run it alone (the load average is recorded).
 """
 
 from __future__ import annotations
@@ -30,6 +30,16 @@ from imagination_probes import fp32_mix_kernels
 from torch.utils.flop_counter import FlopCounterMode
 
 RESULTS = Path(__file__).parent / "results"
+
+
+def median_seconds(step, repeats: int) -> float:
+    """Median wall seconds of `step()` over `repeats` calls (the caller warms it up)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
 def conv_rate(channels: int, frames: int, channels_last: bool, train: bool, repeats: int = 7) -> float:
@@ -52,12 +62,7 @@ def conv_rate(channels: int, frames: int, channels_last: bool, train: bool, repe
     step()
     with FlopCounterMode(display=False) as counter:
         step()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - start)
-    return counter.get_total_flops() / statistics.median(times) / 1e9
+    return counter.get_total_flops() / median_seconds(step, repeats) / 1e9
 
 
 def norm_groups(channels: int) -> int:
@@ -85,12 +90,7 @@ def norm_ms(channels: int, frames: int, layout: str, repeats: int = 7) -> float:
             group_norm_silu(norm, x).sum().backward()
 
     step()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_seconds(step, repeats)
 
 
 def main() -> None:
@@ -115,7 +115,8 @@ def main() -> None:
                     print(json.dumps(measured[-1]), flush=True)
         for channels in args.channels:
             for layout in ("nchw", "channels_last", "fused"):
-                norms.append({"threads": threads, "channels": channels, "groups": norm_groups(channels), "layout": layout,
+                norms.append({"threads": threads, "channels": channels, "groups": norm_groups(channels),
+                              "layout": layout,
                               "group_norm_silu_fwd_bwd_ms": round(norm_ms(channels, args.frames, layout), 2)})
                 print(json.dumps(norms[-1]), flush=True)
         after = fp32_mix_kernels(torch.device("cpu"))
