@@ -13,8 +13,9 @@ CPU, and so do the trainers' `cnn_inference.training_layout`), and even then it 
 channels_last inputs. With gradients enabled it runs as `GroupNormSiLU`, an autograd Function whose backward is
 the kernel's `group_norm_silu_backward` (two passes per sample): PyTorch's own GroupNorm + SiLU forward and
 backward are 1.3-5x slower on channels_last maps than on NCHW ones on these CPUs (the fused pair about matches
-NCHW), which is what kept training off the faster channels_last convolutions (`benchmarks/conv_ceiling.py`). Everywhere else, and when the kernel cannot be built (a warning says
-why, once), `group_norm_silu` is `silu(group_norm(x))`.
+NCHW), which is what kept training off the faster channels_last convolutions (`benchmarks/conv_ceiling.py`).
+Everywhere else, and when the kernel cannot be built (a warning says why, once), `group_norm_silu` is
+`silu(group_norm(x))`.
 """
 
 from __future__ import annotations

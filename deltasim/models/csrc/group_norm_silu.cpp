@@ -179,7 +179,7 @@ std::vector<torch::Tensor> group_norm_silu_backward(const torch::Tensor& grad_ou
   const double count = static_cast<double>(pixels * per_group);
   at::parallel_for(0, n_rows, 1, [&](int64_t begin, int64_t end) {
     std::vector<float> scale(channels), shift(channels), gmean(channels), grstd(channels);
-    std::vector<float> block_a(channels), block_b(channels), k1(channels), k0(channels), a_scale(channels);
+    std::vector<float> block_a(channels), block_b(channels), k1(channels), k0(channels);
     const Vec one(1.f);
     for (int64_t n = begin; n < end; ++n) {
       const float* xn = xp + n * pixels * channels;
@@ -242,17 +242,16 @@ std::vector<torch::Tensor> group_norm_silu_backward(const torch::Tensor& grad_ou
           k0[g * per_group + d] = c0;
         }
       }
-      for (int64_t c = 0; c < channels; ++c) a_scale[c] = scale[c];  // rstd_g * w_c
       for (int64_t p = 0; p < pixels; ++p) {
         const float* row = xn + p * channels;
         float* out = dxn + p * channels;
         int64_t c = 0;
         for (; c + Vec::size() <= channels; c += Vec::size()) {
-          const Vec v = Vec::loadu(out + c) * Vec::loadu(a_scale.data() + c) +
+          const Vec v = Vec::loadu(out + c) * Vec::loadu(scale.data() + c) +  // scale = rstd_g * w_c
                         Vec::loadu(row + c) * Vec::loadu(k1.data() + c) + Vec::loadu(k0.data() + c);
           v.store(out + c);
         }
-        for (; c < channels; ++c) out[c] = out[c] * a_scale[c] + row[c] * k1[c] + k0[c];
+        for (; c < channels; ++c) out[c] = out[c] * scale[c] + row[c] * k1[c] + k0[c];
       }
     }
   });
