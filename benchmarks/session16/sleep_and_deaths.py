@@ -1,0 +1,116 @@
+"""Session 16, issue 13: how often does a checkpoint's native agent press `sleep` when sleeping would work (awake,
+energy below 9), how do its real episodes end, and what takes its health? Real Crafter test worlds (seeds 5000+),
+policy at temperature 1. Each health point lost is put down to a zombie (one within one tile after the step), an
+arrow (a skeleton's, within one tile), lava (standing on it), or else hunger/thirst/fatigue (a vital at zero).
+
+    .venv/bin/python benchmarks/session16/sleep_and_deaths.py CKPT|random [--episodes 32] --out OUT.json
+
+`random` stands for the uniform random policy (the trivial baseline).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from deltasim.checkpoint import load_checkpoint
+from deltasim.envs import make_real_env
+from deltasim.training.agents import native_agent_from_checkpoint
+
+SLEEP = 6
+VITALS = ("health", "food", "drink", "energy")
+
+
+def damage_source(env) -> str:
+    """What most likely took health this step (see the module docstring)."""
+    world, player = env.crafter_env._world, env.crafter_env._player
+    near = [type(obj).__name__ for obj in world.objects if obj is not player
+            and np.abs(np.asarray(obj.pos) - np.asarray(player.pos)).max() <= 1]
+    if "Zombie" in near:
+        return "zombie"
+    if "Arrow" in near:
+        return "arrow"
+    if world[player.pos][0] == "lava":
+        return "lava"
+    return "vitals"
+
+
+class RandomPolicy:
+    """Uniform random actions, with the native policy's calls."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def reset(self, rows) -> None:
+        """Nothing to reset."""
+
+    def observe_infos(self, infos) -> None:
+        """Reads nothing."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.rng.integers(0, 17, len(obs))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpt", help="a checkpoint with a native agent, or `random`")
+    parser.add_argument("--episodes", type=int, default=32)
+    parser.add_argument("--seed", type=int, default=5000)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    n = args.episodes
+    if args.ckpt == "random":
+        rng = np.random.default_rng(args.seed)
+        policy = RandomPolicy(rng)
+    else:
+        policy = native_agent_from_checkpoint(load_checkpoint(Path(args.ckpt)), seed=args.seed).policy
+    envs = [make_real_env("crafter") for _ in range(n)]
+    obs, infos = map(list, zip(*[env.reset(seed=args.seed + i) for i, env in enumerate(envs)], strict=True))
+    done, lengths = np.zeros(n, bool), np.zeros(n, int)
+    counts, ends, vitals_at_end, lost = collections.Counter(), collections.Counter(), [], collections.Counter()
+    policy.reset(np.arange(n))
+    with torch.no_grad():
+        while not done.all():
+            policy.observe_infos({"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
+            actions = policy(np.stack(obs))
+            for i, env in enumerate(envs):
+                if done[i]:
+                    continue
+                player = env.crafter_env._player
+                if player.sleeping:
+                    counts["asleep"] += 1
+                else:
+                    state = "below_full_energy" if player.inventory["energy"] < 9 else "full_energy"
+                    counts[state] += 1
+                    counts[f"{state}_sleep"] += int(actions[i] == SLEEP)
+                health = player.health
+                obs[i], _, terminated, truncated, infos[i] = env.step(int(actions[i]))
+                if player.health < health:
+                    lost[damage_source(env)] += health - player.health
+                lengths[i] += 1
+                if terminated or truncated:
+                    done[i] = True
+                    ends["died" if terminated else "time_limit"] += 1
+                    vitals_at_end.append([infos[i]["inventory"][k] for k in VITALS])
+    result = {
+        "ckpt": args.ckpt, "episodes": n,
+        "p_sleep_below_full_energy": counts["below_full_energy_sleep"] / max(1, counts["below_full_energy"]),
+        "p_sleep_full_energy": counts["full_energy_sleep"] / max(1, counts["full_energy"]),
+        "asleep_fraction": counts["asleep"] / int(lengths.sum()),
+        "ends": dict(ends), "mean_length": float(lengths.mean()),
+        "mean_vitals_at_end": dict(zip(VITALS, np.mean(vitals_at_end, axis=0).round(2).tolist(), strict=True)),
+        "health_lost_by_source": dict(lost),
+        "counts": dict(counts),
+    }
+    print(json.dumps(result, indent=1))
+    args.out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
