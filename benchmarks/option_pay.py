@@ -18,7 +18,8 @@ unlocked achievements, as every dream start). Per option, counted up to the firs
 - `table`: `place_table` once, then `noop`: only from states with >= 2 wood and `place_table` still open
   (the game places it only when the player faces grass, sand or path).
 
-Reported per option: unlocks per 100 episodes by achievement, the summed reward, and the total's 95% bootstrap
+Reported per option: unlocks per 100 episodes by achievement, the summed reward, deaths per 100 (also split by the
+episode's step at the copy: by day, or from `DUSK` = 150 on, when the light falls and zombies come), and the total's 95% bootstrap
 interval over starts, for the game and the dream. A dream that underpays an option cannot teach it.
 """
 
@@ -41,6 +42,8 @@ from deltasim.training.agents import native_agent_from_checkpoint
 
 RESULTS = Path(__file__).parent / "results"
 SLEEP, NOOP, TABLE = (ACTION_NAMES.index(a) for a in ("sleep", "noop", "place_table"))
+DUSK = 150
+"""Episode step from which Crafter's daylight falls (darkest at 210 of every 300) and zombies multiply."""
 
 
 @dataclass
@@ -52,6 +55,7 @@ class Snapshot:
     actions: np.ndarray  # (n,) int64
     unlocked: np.ndarray  # (n+1, A) bool, before each frame's action
     inventory: dict
+    step: int  # the episode's step count at the copy (Crafter's day: dusk from ~150, the darkest at 210)
 
 
 def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed: int) -> list[Snapshot]:
@@ -81,7 +85,7 @@ def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed:
             obs[k], infos[k] = o, info
             if t in snapshots and len(frames) == burn_in + 1 and len(acts) == burn_in:
                 out.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
-                                    dict(info["inventory"])))
+                                    dict(info["inventory"]), int(env.crafter_env._step)))
     return out
 
 
@@ -119,26 +123,31 @@ class OptionActor:
         return np.full(self.n, first if t == 0 else NOOP)
 
 
-def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(N, A) unlocks and (N,) summed rewards of the option in copies of the real states."""
+def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int,
+             seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in copies of the real states."""
     envs = [copy.deepcopy(s.env) for s in snaps]
     actor = OptionActor(option, ckpt, snaps, seed)
     obs = np.stack([s.frames[-1] for s in snaps])
     unlocked = np.stack([s.unlocked[-1] for s in snaps])
     start = unlocked.copy()
     alive, paid = np.ones(len(snaps), dtype=bool), np.zeros(len(snaps))
+    died = np.zeros(len(snaps), dtype=bool)
     for _ in range(horizon):
         actions = actor(obs, unlocked)
         for k in np.flatnonzero(alive):
             o, r, terminated, truncated, info = envs[k].step(int(actions[k]))
             obs[k], unlocked[k] = o, info["achievements_vector"] > 0
             paid[k] += r
+            died[k] = terminated
             alive[k] = not (terminated or truncated)
-    return (unlocked & ~start).astype(float), paid
+    return (unlocked & ~start).astype(float), paid, died
 
 
-def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(N, A) unlocks and (N,) summed rewards of the option in the dream from the states' real contexts."""
+def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int,
+              seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in the dream from the states' real
+    contexts."""
     env = make_dream_vector_env(ckpt, num_envs=len(snaps), horizon=horizon + 1)
     starts = StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
                            torch.as_tensor(np.stack([s.actions for s in snaps])),
@@ -147,7 +156,7 @@ def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int)
     obs, _ = env.reset(seed=seed, options={"starts": starts})
     actor = OptionActor(option, ckpt, snaps, seed)
     unlocked = np.stack([s.unlocked[-1] for s in snaps])
-    alive = np.ones(len(snaps), dtype=bool)
+    alive, died = np.ones(len(snaps), dtype=bool), np.zeros(len(snaps), dtype=bool)
     total, paid = np.zeros((len(snaps), len(ACHIEVEMENTS))), np.zeros(len(snaps))
     for _ in range(horizon):
         obs, rewards, terminated, _, _ = env.step(actor(np.asarray(obs), unlocked))
@@ -155,12 +164,13 @@ def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int)
         total += new & alive[:, None]
         unlocked |= new
         paid += np.asarray(rewards) * alive
+        died |= alive & np.asarray(terminated)
         alive &= ~np.asarray(terminated)
     env.close()
-    return total, paid
+    return total, paid, died
 
 
-def summary(counts: np.ndarray, paid: np.ndarray, groups: np.ndarray, seed: int) -> dict:
+def summary(counts: np.ndarray, paid: np.ndarray, died: np.ndarray, groups: np.ndarray, seed: int) -> dict:
     """Per 100 episodes; the total's interval bootstraps over starts (`groups`: the start of each row)."""
     per_start = np.array([counts[groups == g].sum(axis=1).mean() for g in np.unique(groups)])
     picks = np.random.default_rng(seed).integers(0, len(per_start), size=(2000, len(per_start)))
@@ -168,7 +178,8 @@ def summary(counts: np.ndarray, paid: np.ndarray, groups: np.ndarray, seed: int)
     by = {a: round(100.0 * float(counts[:, i].mean()), 1) for i, a in enumerate(ACHIEVEMENTS) if counts[:, i].any()}
     return {"unlocks_per_100": [round(100.0 * float(per_start.mean()), 1),
                                 [round(float(q), 1) for q in np.percentile(boot, [2.5, 97.5])]],
-            "reward_per_100": round(100.0 * float(paid.mean()), 1), "by_achievement": by}
+            "reward_per_100": round(100.0 * float(paid.mean()), 1),
+            "deaths_per_100": round(100.0 * float(died.mean()), 1), "by_achievement": by}
 
 
 def main() -> None:
@@ -203,6 +214,11 @@ def main() -> None:
         dream = run_dream(option, ckpt, rows, args.horizon, args.seed + o)
         result["options"][option] = {"states": len(starts), "game": summary(*real, groups, args.seed),
                                      "dream": summary(*dream, groups, args.seed)}
+        dusk = np.array([s.step >= DUSK for s in rows])  # deaths by the time of day of the copy
+        result["options"][option]["deaths_day_dusk"] = {
+            name: {"rows": int(m.sum()), "game": round(float(real[2][m].mean()), 3) if m.any() else None,
+                   "dream": round(float(dream[2][m].mean()), 3) if m.any() else None}
+            for name, m in (("day", ~dusk), ("dusk_and_night", dusk))}
         if option == "sleep":  # wake-ups by the energy the sleeper starts with
             energy, wake = np.array([s.inventory["energy"] for s in rows]), ACHIEVEMENTS.index("wake_up")
             result["options"][option]["wake_up_by_energy"] = {
