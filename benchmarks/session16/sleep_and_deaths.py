@@ -19,10 +19,12 @@ import numpy as np
 import torch
 
 from deltasim.checkpoint import load_checkpoint
+from deltasim.data.policies import RandomPolicy, observe_infos, reset_policy
 from deltasim.envs import make_real_env
+from deltasim.envs.crafter import ACTION_NAMES, NUM_ACTIONS
 from deltasim.training.agents import native_agent_from_checkpoint
 
-SLEEP = 6
+SLEEP = ACTION_NAMES.index("sleep")
 VITALS = ("health", "food", "drink", "energy")
 
 
@@ -40,22 +42,6 @@ def damage_source(env) -> str:
     return "vitals"
 
 
-class RandomPolicy:
-    """Uniform random actions, with the native policy's calls."""
-
-    def __init__(self, rng: np.random.Generator) -> None:
-        self.rng = rng
-
-    def reset(self, rows) -> None:
-        """Nothing to reset."""
-
-    def observe_infos(self, infos) -> None:
-        """Reads nothing."""
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.integers(0, 17, len(obs))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("ckpt", help="a checkpoint with a native agent, or `random`")
@@ -66,18 +52,17 @@ def main() -> None:
     torch.set_num_threads(1)
     n = args.episodes
     if args.ckpt == "random":
-        rng = np.random.default_rng(args.seed)
-        policy = RandomPolicy(rng)
+        policy = RandomPolicy(NUM_ACTIONS, seed=args.seed)
     else:
         policy = native_agent_from_checkpoint(load_checkpoint(Path(args.ckpt)), seed=args.seed).policy
     envs = [make_real_env("crafter") for _ in range(n)]
     obs, infos = map(list, zip(*[env.reset(seed=args.seed + i) for i, env in enumerate(envs)], strict=True))
     done, lengths = np.zeros(n, bool), np.zeros(n, int)
     counts, ends, vitals_at_end, lost = collections.Counter(), collections.Counter(), [], collections.Counter()
-    policy.reset(np.arange(n))
+    reset_policy(policy, np.arange(n))
     with torch.no_grad():
         while not done.all():
-            policy.observe_infos({"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
+            observe_infos(policy, {"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
             actions = policy(np.stack(obs))
             for i, env in enumerate(envs):
                 if done[i]:
