@@ -29,7 +29,8 @@ RESULTS = Path(__file__).parent / "results"
 
 def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
     """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score with a 95%
-    episode-bootstrap interval, return, per-achievement success rates, and the score of each consecutive block
+    episode-bootstrap interval, return, mean episode length, per-achievement success rates, and the score of each
+    consecutive block
     of 16 episodes (in finish order)."""
     start = time.perf_counter()
     with torch.no_grad():
@@ -46,6 +47,7 @@ def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
         "success_rates_percent": result.summary.success_rates_percent,
         "mean_return": result.summary.mean_return,
         "std_return": result.summary.std_return,
+        "mean_length": float(np.mean(result.lengths)),
         "block16_scores": blocks,
         "seconds": time.perf_counter() - start,
     }

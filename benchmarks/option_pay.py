@@ -89,6 +89,14 @@ def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed:
     return out
 
 
+def snapshot_contexts(snaps: list[Snapshot]) -> StartContexts:
+    """The real contexts of the snapshots, as dream starts."""
+    return StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
+                         torch.as_tensor(np.stack([s.actions for s in snaps])),
+                         torch.ones(len(snaps), snaps[0].frames.shape[0], dtype=torch.bool),
+                         torch.as_tensor(np.stack([s.unlocked for s in snaps])))
+
+
 def eligible(option: str, snap: Snapshot) -> bool:
     """Whether the option can pay anything from this state."""
     open_ = ~snap.unlocked[-1]
@@ -149,11 +157,7 @@ def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int,
     """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in the dream from the states' real
     contexts."""
     env = make_dream_vector_env(ckpt, num_envs=len(snaps), horizon=horizon + 1)
-    starts = StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
-                           torch.as_tensor(np.stack([s.actions for s in snaps])),
-                           torch.ones(len(snaps), snaps[0].frames.shape[0], dtype=torch.bool),
-                           torch.as_tensor(np.stack([s.unlocked for s in snaps])))
-    obs, _ = env.reset(seed=seed, options={"starts": starts})
+    obs, _ = env.reset(seed=seed, options={"starts": snapshot_contexts(snaps)})
     actor = OptionActor(option, ckpt, snaps, seed)
     unlocked = np.stack([s.unlocked[-1] for s in snaps])
     alive, died = np.ones(len(snaps), dtype=bool), np.zeros(len(snaps), dtype=bool)

@@ -21,14 +21,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agent_eval import score  # noqa: E402
-from option_pay import play_to_snapshots  # noqa: E402
+from option_pay import play_to_snapshots, snapshot_contexts  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
 from deltasim.data.sampler import SegmentSampler  # noqa: E402
 from deltasim.data.store import EpisodeStore  # noqa: E402
 from deltasim.dream.registration import load_components  # noqa: E402
 from deltasim.dream.starts import StartBank, StartContexts, StoreStarts  # noqa: E402
-from deltasim.eval.real_eval import evaluate_policy  # noqa: E402
 from deltasim.models.actor_critic import ActorCritic  # noqa: E402
 from deltasim.training.actor_critic_trainer import ActorCriticTrainer  # noqa: E402
 from deltasim.training.agents import ActorCriticPolicy  # noqa: E402
@@ -70,10 +69,7 @@ def main() -> None:
     ckpt = load_checkpoint(args.ckpt)
     snaps = [s for s in play_to_snapshots(ckpt, args.envs, args.snapshots, 5, 90_000)
              if s.step >= min(args.snapshots)]  # not the episodes restarted after an early death
-    bank = StartBank(StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
-                                   torch.as_tensor(np.stack([s.actions for s in snaps])),
-                                   torch.ones(len(snaps), 6, dtype=torch.bool),
-                                   torch.as_tensor(np.stack([s.unlocked for s in snaps]))))
+    bank = StartBank(snapshot_contexts(snaps))
     steps = [s.step for s in snaps]
     print(f"{len(snaps)} dusk contexts, episode steps {min(steps)}-{max(steps)}", flush=True)
     components = load_components(ckpt, "cpu")
@@ -100,11 +96,7 @@ def main() -> None:
                                                 args.dusk_share, "frozen_world_model": str(args.ckpt),
                                                 "command": "benchmarks/session16/dusk_starts.py"}})
     policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=1234)
-    real = score(policy, "crafter", 96, envs=8, seed=1234)
-    with torch.no_grad():  # the same policy again for its episode lengths (how long it lives)
-        lengths = evaluate_policy(ActorCriticPolicy(trainer.online, temperature=1.0, seed=1234), "crafter", 8, 96,
-                                  seed=1234).lengths
-    real["mean_length"] = float(np.mean(lengths))
+    real = score(policy, "crafter", 96, envs=8, seed=1234)  # with the mean episode length (how long it lives)
     result = {"updates": args.updates, "dusk_share": args.dusk_share, "dusk_contexts": len(snaps),
               "train_s": round(train_s, 1), "imagined_return_per_update": imagined,
               "imagined_end_fraction_per_update": ends, **real}
