@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Session 16, issue 13: session 15's suggestion 1. The shipped agent presses sleep in 0.3% of its awake steps
-# (runs/s16/sleep_diag.py) and wakes up in 15% of real episodes, while SB3 PPO in the same dream wakes in 99%.
+# Session 16, issue 13: session 15's suggestion 1. The shipped agent presses sleep in ~0.4% of its awake steps
+# (benchmarks/session16/sleep_and_deaths.py) and wakes up in 15% of real episodes, while SB3 PPO in the same
+# dream wakes in 99%.
 # Does a larger entropy bonus let it find sleep? The shipped agent warm-started in its own frozen dream (the
 # session-15 world model), 30-step rollouts, starts anywhere in runs/s14/mix, UPDATES updates at each entropy
 # weight, then 96 real episodes at eval seed 1234. One thread.

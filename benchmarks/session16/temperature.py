@@ -1,5 +1,5 @@
 """Session 16, issue 13: does the native agent score more in the real game when it samples at another
-temperature? Crafter's score rewards breadth, and the shipped agent presses some actions (sleep: 0.3% of its
+temperature? Crafter's score rewards breadth, and the shipped agent presses some actions (sleep: ~0.4% of its
 awake steps) almost never. Each temperature is scored on 96 real episodes at a *selection* seed; the best one and
 temperature 1 are then scored on the usual evaluation seed 1234 (never used for the choice).
 
