@@ -130,8 +130,11 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
                                tokenizer_steps_first_epoch=5, tokenizer_steps=1, world_model_steps_first_epoch=6,
                                world_model_steps=2, agent_updates=3, agent_batch=5, entropy_weight=0.01,
                                agent_starts_newest=7, agent_horizon=30, collect_epsilon=0.1, event_fraction=0.25,
-                               collect_burst_length=30, collect_burst_rate=0.03)
+                               collect_burst_length=30, collect_burst_rate=0.03, agent_late_fraction=0.5,
+                               agent_late_from=140, collect_fight_prob=0.5)
     _, config, _, _ = resolve_run(options)
+    assert (config.actor_critic.late_start_fraction, config.actor_critic.late_start_step) == (0.5, 140)
+    assert config.dyna.fight_prob == 0.5
     assert config.actor_critic.horizon == 30 and config.dyna.epsilon == 0.1
     assert (config.dyna.burst_length, config.dyna.burst_rate) == (30, 0.03)
     assert config.sampler.event_fraction == 0.25
@@ -146,6 +149,10 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "s", agent_updates=-1))
     with pytest.raises(ValueError, match="--agent-horizon must be >= 1"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "u", agent_horizon=0))
+    with pytest.raises(ValueError, match="--collect-fight-prob is a fraction"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "x", collect_fight_prob=1.5))
+    with pytest.raises(ValueError, match="--agent-late-fraction is a fraction"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "w", agent_late_fraction=2.0))
     with pytest.raises(ValueError, match="--collect-epsilon is a fraction"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v", collect_epsilon=1.5))
     with pytest.raises(ValueError, match="--collect-burst-rate is a fraction"):

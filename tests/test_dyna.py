@@ -97,8 +97,11 @@ def test_actor_critic_update_in_the_dream_env(tiny_ckpt, crafter_store):
 
 def test_tiny_loop_end_to_end(tmp_path):
     run_dir = tmp_path / "run"
-    options = TrainAgentConfig(run_dir=run_dir, preset="tiny", device="cpu", progress=False)
-    DynaLoop(options).run()
+    options = TrainAgentConfig(run_dir=run_dir, preset="tiny", device="cpu", progress=False,
+                               agent_late_fraction=0.5, agent_late_from=4)  # half the starts late in episodes
+    loop = DynaLoop(options)
+    loop.run()
+    assert (loop.starts.late_fraction, loop.starts.late_from) == (0.5, 4)
     for name in (
         "config.json",
         "summary.md",

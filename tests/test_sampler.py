@@ -128,6 +128,33 @@ def test_newest_restricts_draws_to_the_latest_episodes(tmp_path: Path):
         sampler.sample("actor_critic", 1, 3, newest=-1)
 
 
+def test_min_step_draws_segments_ending_late_in_long_episodes(tmp_path: Path):
+    """`min_step=10` with left padding: every segment ends at an episode step >= 10, so episode 0 (4 steps) is
+    never drawn, and the late steps of the long episodes are all reached; `StoreStarts.late_fraction` puts that
+    share of a batch there (the late ones first) and falls back to anywhere while no episode is long enough."""
+    from deltasim.dream.starts import StoreStarts
+
+    store = make_store(tmp_path / "s", [4, 12, 20])
+    sampler = SegmentSampler(store, alpha=0.0, seed=2)
+    batch = sampler.sample("actor_critic", 400, 3, pad="left", min_step=10)
+    check_segments(store, batch)
+    episode = batch.episode_ids.numpy()
+    last = batch.frames[:, -1, 0, 0, 0].numpy().astype(int) - 1 - 50 * episode  # episode step of the last frame
+    assert set(episode.tolist()) == {1, 2} and bool((last >= 10).all())
+    assert set(last[episode == 2].tolist()) == set(range(10, 20)) and set(last[episode == 1].tolist()) == {10, 11}
+    with pytest.raises(StoreError, match="longer than 20"):
+        sampler.sample("actor_critic", 1, 3, min_step=20)
+    with pytest.raises(ValueError, match="min_step"):
+        sampler.sample("actor_critic", 1, 3, min_step=5, event_fraction=0.5)
+    contexts = StoreStarts(sampler, burn_in=2, late_fraction=0.25, late_from=15).sample(400, np.random.default_rng(0))
+    steps = contexts.frames[:, -1, 0, 0, 0].numpy().astype(int) - 1
+    assert bool((steps[:100] % 50 >= 15).all()) and float(np.mean(steps[100:] % 50 >= 15)) < 0.5
+    fallback = StoreStarts(sampler, burn_in=2, late_fraction=1.0, late_from=20).sample(8, np.random.default_rng(0))
+    assert len(fallback) == 8
+    with pytest.raises(ValueError, match="late_fraction"):
+        StoreStarts(sampler, late_fraction=1.5)
+
+
 @pytest.mark.parametrize("pad", ["both", "left"])
 def test_padding_and_content(tmp_path: Path, pad: str):
     store = make_store(tmp_path / "s", [3, 1, 40])

@@ -88,6 +88,13 @@ class ActorCriticConfig:
     starts_newest_episodes: int = 0
     """Beyond the paper: imagination starts only from the newest N train episodes of the store (in the Dyna loop,
     the agent's own latest play rather than seeded data of other policies); 0 = every episode (the paper)."""
+    late_start_fraction: float = 0.0
+    """Beyond the paper: this share of every batch of imagination starts ends at an episode step >=
+    `late_start_step` (the rest anywhere), so the agent practises the states that end real Crafter episodes: every
+    measured agent dies at the first dusk (~step 180) while uniform starts rarely lie there. 0 = the paper."""
+    late_start_step: int = 150
+    """First episode step of a late start (Crafter's 300-step day: daylight 1.0 at step 60, 0.47 at 150, 0 at 210;
+    zombies per chunk grow from ~1 to ~3 as it darkens)."""
     unlocked_input: int = 0
     """Beyond the paper: the policy also reads the A achievements its episode has unlocked so far (Crafter: 22),
     through a zero-initialised linear map added to the frame features (a warm start first acts as before); in the
@@ -120,6 +127,11 @@ class DynaConfig:
     (`deltasim.data.policies.RandomBursts`; 0: no bursts)."""
     burst_rate: float = 0.0
     """Per-env and step probability that the collecting agent starts a random burst of `burst_length` actions."""
+    fight_prob: float = 0.0
+    """Beyond the paper (Crafter): probability that the collecting agent fights a zombie that stands next to it
+    (`deltasim.data.zombie_fights.ZombieFights`), so the world model sees zombies killed; 0: never."""
+    fight_steps: int = 12
+    """Longest fight of `fight_prob` in steps (five bare-handed hits kill a zombie)."""
     vectorization: Literal["sync", "async"] = "async"
     """`async`: one worker process per real env; `sync`: all envs in the training process."""
     env_length: int | None = None

@@ -117,6 +117,7 @@ class SegmentSampler:
         update_counts: bool = True,
         newest: int = 0,
         event_fraction: float = 0.0,
+        min_step: int = 0,
     ) -> Batch:
         """Draw `batch_size` segments of `seq_len` steps for `component`.
 
@@ -126,6 +127,9 @@ class SegmentSampler:
         of the segments, at random rows, holds a recorded event (an unlock or an episode's end, drawn by
         `EventIndex`: kinds balanced by the square root of their counts) at a uniform position instead of a
         uniform timestep; the rest are drawn as above. With no events to draw all segments are uniform.
+        `min_step` > 0 (beyond the paper; `ActorCriticConfig.late_start_fraction`): the uniform timestep is drawn
+        from episode steps >= min_step only, in the episodes that long (probabilities renormalised over them;
+        StoreError if there are none), so with pad 'left' every segment ends at step >= min_step.
         """
         _check_component(component)
         pad = pad if pad is not None else ("left" if component == "actor_critic" else "both")
@@ -137,16 +141,25 @@ class SegmentSampler:
             raise ValueError(f"newest must be >= 0, got {newest}")
         if not 0.0 <= event_fraction <= 1.0:
             raise ValueError(f"event_fraction must be in [0, 1], got {event_fraction}")
+        if min_step < 0 or (min_step and event_fraction):
+            raise ValueError(f"min_step must be >= 0 and cannot be combined with event_fraction, got {min_step} "
+                             f"and {event_fraction}")
         ids, probs = self.probabilities(component)
         if len(ids) == 0:
             raise StoreError(f"{self.store.root}: no episodes in split {self.split!r} to sample from")
         if newest:
             probs = np.where(ids >= np.sort(ids)[-min(newest, len(ids))], probs, 0.0)
             probs = probs / probs.sum()
+        if min_step:
+            probs = np.where(self._lengths > min_step, probs, 0.0)
+            if probs.sum() <= 0:
+                raise StoreError(f"{self.store.root}: no episode of split {self.split!r} is longer than {min_step} "
+                                 f"steps{f' among the newest {newest}' if newest else ''}")
+            probs = probs / probs.sum()
         rng = self._rng
         pick = rng.choice(len(ids), size=batch_size, p=probs)  # (B,)
         episode_ids, lengths = ids[pick], self._lengths[pick]
-        t = rng.integers(0, lengths)  # (B,) uniform timestep within each episode
+        t = rng.integers(min_step, lengths)  # (B,) uniform timestep within each episode (from min_step)
         n_events = round(event_fraction * batch_size)
         if n_events:
             rows, where, steps = self._event_rows(rng, ids, probs, n_events, batch_size)

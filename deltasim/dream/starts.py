@@ -120,15 +120,39 @@ class StoreStarts:
     """Contexts sampled from an episode store with count-based segment sampling (left padding only)."""
 
     def __init__(self, sampler: SegmentSampler, burn_in: int = 5, component: str = "actor_critic",
-                 update_counts: bool = True, newest: int = 0) -> None:
-        """`newest` > 0: contexts only from the newest that many episodes (`SegmentSampler.sample`)."""
+                 update_counts: bool = True, newest: int = 0, late_fraction: float = 0.0,
+                 late_from: int = 150) -> None:
+        """`newest` > 0: contexts only from the newest that many episodes (`SegmentSampler.sample`).
+        `late_fraction` of each batch (beyond the paper; `ActorCriticConfig.late_start_fraction`) ends at an
+        episode step >= `late_from` (`SegmentSampler.sample(min_step=...)`), the rest anywhere; while no episode
+        is that long the whole batch is drawn anywhere."""
+        if not 0.0 <= late_fraction <= 1.0 or late_from < 1:
+            raise ValueError(f"StoreStarts: late_fraction must be in [0, 1] and late_from >= 1, got "
+                             f"{late_fraction} and {late_from}")
         self.sampler, self.burn_in, self.component, self.update_counts = sampler, burn_in, component, update_counts
-        self.newest = newest
+        self.newest, self.late_fraction, self.late_from = newest, late_fraction, late_from
 
     def sample(self, num: int, rng: np.random.Generator) -> StartContexts:
-        """`num` segments of burn_in + 1 frames ending on a real frame (the sampler's own RNG is used)."""
+        """`num` segments of burn_in + 1 frames ending on a real frame (the sampler's own RNG is used); the late
+        ones first."""
+        late = round(self.late_fraction * num) if self._has_late_episodes() else 0
+        parts = [self._draw(n, m) for n, m in ((late, self.late_from), (num - late, 0)) if n] or [self._draw(num, 0)]
+        return parts[0] if len(parts) == 1 else StartContexts(
+            torch.cat([p.frames for p in parts]), torch.cat([p.actions for p in parts]),
+            torch.cat([p.mask for p in parts]),
+            None if any(p.unlocked is None for p in parts) else torch.cat([p.unlocked for p in parts]))
+
+    def _has_late_episodes(self) -> bool:
+        if self.late_fraction == 0.0:
+            return False
+        ids, lengths = self.sampler.store.episode_lengths(self.sampler.split)
+        if self.newest:
+            lengths = lengths[ids >= np.sort(ids)[-min(self.newest, len(ids))]] if len(ids) else lengths
+        return bool((lengths > self.late_from).any())
+
+    def _draw(self, num: int, min_step: int) -> StartContexts:
         batch = self.sampler.sample(self.component, num, self.burn_in + 1, pad="left",
-                                    update_counts=self.update_counts, newest=self.newest)
+                                    update_counts=self.update_counts, newest=self.newest, min_step=min_step)
         frames = rearrange(batch.frames, "b t c h w -> b t h w c").contiguous()
         unlocked = batch.unlocked if bool(batch.unlocks_known.all()) else None
         return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask, unlocked)

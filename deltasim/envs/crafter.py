@@ -37,6 +37,15 @@ ACTION_NAMES: tuple[str, ...] = tuple(crafter.constants.actions)
 _MAX_WORLD_SEED = 2**31 - 1
 
 
+def adjacent_zombie_direction(env: crafter.Env) -> np.ndarray:
+    """int64 `(2,)` step from the player to a zombie at Manhattan distance 1 (the one that can hit it, and the
+    tile a move toward it faces; the smallest such step if several are), `(0, 0)` when none is."""
+    player = env._player
+    steps = sorted(tuple(int(v) for v in np.asarray(obj.pos) - np.asarray(player.pos)) for obj in env._world.objects
+                   if isinstance(obj, crafter.objects.Zombie) and obj.distance(player) == 1)  # sorted: one answer
+    return np.array(steps[0] if steps else (0, 0), dtype=np.int64)
+
+
 def numba_active() -> bool:
     """Whether crafter's terrain noise (opensimplex) runs numba-compiled (reset ~0.05 s, not ~0.8 s)."""
     from opensimplex import internals
@@ -50,7 +59,8 @@ class CrafterEnv(gymnasium.Env):
     Observations are uint8 `(size, size, 3)` frames, actions `Discrete(17)`. `info` carries
     `achievements` (name -> cumulative count this episode), `inventory` (name -> count),
     `achievements_vector` (int64 `(22,)` counts in the order of `ACHIEVEMENTS`), `discount`
-    (0.0 after death, else 1.0) and `player_pos`.
+    (0.0 after death, else 1.0), `player_pos` and `adjacent_zombie` (`adjacent_zombie_direction`: privileged
+    state for data-collection tools such as `deltasim.data.zombie_fights`, never an agent's input).
 
     Args:
         size: observation side length in pixels (crafter's `size`).
@@ -149,4 +159,5 @@ class CrafterEnv(gymnasium.Env):
             "achievements_vector": np.array([achievements[a] for a in ACHIEVEMENTS], dtype=np.int64),
             "discount": discount,
             "player_pos": np.array(player.pos, dtype=np.int64),
+            "adjacent_zombie": adjacent_zombie_direction(self._env),
         }

@@ -27,6 +27,7 @@ from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPo
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import require_unlock_steps
+from deltasim.data.zombie_fights import ZombieFights
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
 from deltasim.eval.real_eval import evaluate_policy
@@ -44,11 +45,14 @@ from deltasim.training.warm_start import load_weights, seed_store, seeded_frames
 
 
 def exploring_policy(acting: Policy, dyna: DynaConfig, n: int, num_actions: int, seeds: tuple[int, int]) -> Policy:
-    """The agent's collection policy: `acting` with uniform random actions at rate `dyna.epsilon`, and runs of
-    `dyna.burst_length` random actions started at rate `dyna.burst_rate` when bursts are on."""
+    """The agent's collection policy: `acting` with uniform random actions at rate `dyna.epsilon`, runs of
+    `dyna.burst_length` random actions started at rate `dyna.burst_rate` when bursts are on, and fights with an
+    adjacent zombie at probability `dyna.fight_prob` (envs whose info reports one: Crafter)."""
     policy: Policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=seeds[0])
     if dyna.burst_length > 0 and dyna.burst_rate > 0:
         policy = RandomBursts(policy, dyna.burst_rate, dyna.burst_length, num_actions, seed=seeds[1])
+    if dyna.fight_prob > 0:
+        policy = ZombieFights(policy, dyna.fight_prob, dyna.fight_steps, seed=seeds[1] + 1)
     return policy
 
 
@@ -88,8 +92,9 @@ class DynaLoop:
             self.components.world_model, self.components.tokenizer, cfg.world_model_optim, self.device, bf16
         )
         self.sampler = SegmentSampler(self.store, "train", alpha=cfg.sampler.alpha, seed=opts.seed)
-        self.starts = StoreStarts(self.sampler, burn_in=cfg.actor_critic.burn_in,
-                                  newest=cfg.actor_critic.starts_newest_episodes)
+        ac = cfg.actor_critic
+        self.starts = StoreStarts(self.sampler, burn_in=ac.burn_in, newest=ac.starts_newest_episodes,
+                                  late_fraction=ac.late_start_fraction, late_from=ac.late_start_step)
         self.agent = make_agent(
             opts.agent,
             cfg,

@@ -78,11 +78,19 @@ class TrainAgentConfig:
     collect_burst_rate: float | None = None
     """Collection override: per-env and step probability of starting a random burst (`DynaConfig.burst_rate`;
     presets: 0); at most 1. A rate of 1/L with --collect-burst-length L makes about half the actions random."""
+    collect_fight_prob: float | None = None
+    """Collection override, beyond the paper (Crafter): probability that the collecting agent fights a zombie
+    next to it (`DynaConfig.fight_prob`, `deltasim.data.zombie_fights`; presets: 0); at most 1."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
     agent_starts_newest: int | None = None
     """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
     (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
+    agent_late_fraction: float | None = None
+    """Agent override, beyond the paper: share of each batch of imagination starts at episode steps >=
+    `--agent-late-from` (`ActorCriticConfig.late_start_fraction`; presets: 0); at most 1."""
+    agent_late_from: int | None = None
+    """Agent override: first episode step of a late start (`ActorCriticConfig.late_start_step`; presets: 150)."""
     event_fraction: float | None = None
     """World-model override, beyond the paper: share of each world-model batch centred on a recorded unlock or
     episode end (`SamplerConfig.event_fraction`; presets: 0); at most 1."""
@@ -123,8 +131,11 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "collect_epsilon": ("dyna", "epsilon", 0),
     "collect_burst_length": ("dyna", "burst_length", 0),
     "collect_burst_rate": ("dyna", "burst_rate", 0),
+    "collect_fight_prob": ("dyna", "fight_prob", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
+    "agent_late_fraction": ("actor_critic", "late_start_fraction", 0),
+    "agent_late_from": ("actor_critic", "late_start_step", 1),
     "event_fraction": ("sampler", "event_fraction", 0),
     "eval_every": ("dyna", "eval_every", 1),
     "eval_episodes": ("dyna", "eval_episodes", 1),
@@ -142,7 +153,8 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
             continue
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
-        if name in ("collect_epsilon", "collect_burst_rate", "event_fraction") and value > 1:
+        if name in ("collect_epsilon", "collect_burst_rate", "event_fraction", "agent_late_fraction",
+                    "collect_fight_prob") and value > 1:
             raise ValueError(f"--{name.replace('_', '-')} is a fraction, at most 1, got {value}")
         setattr(getattr(config, section), field_name, value)
     if (config.dyna.burst_length > 0) != (config.dyna.burst_rate > 0):
