@@ -11,7 +11,11 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
 `--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch`,
-`--horizon`, `--entropy-weight`, `--unlocked-input` and `--starts-newest N` (starts only in the store's newest N episodes) override the actor-critic's settings.
+`--horizon`, `--entropy-weight`, `--unlocked-input`, `--starts-newest N` (starts only in the store's newest N episodes)
+and `--late-fraction F --late-from S` (that share of starts at episode steps >= S) override the actor-critic's
+settings; `--eval-seeds` scores the final agent on several 96-episode world sets; `--reset-actor-head` zeroes the
+warm-started agent's policy layer (a uniform policy on its learnt features and critic: the reset against the
+primacy bias of Nikishin et al. 2022, so that actions it stopped trying, such as `sleep`, are tried again).
 """
 
 from __future__ import annotations
@@ -68,6 +72,15 @@ def main() -> None:
                              "unlocked_input = the world model's achievement memory; a warm start gains it at zero)")
     parser.add_argument("--starts-newest", type=int, default=0,
                         help="imagination starts only in the newest N episodes of --store (0: all)")
+    parser.add_argument("--late-fraction", type=float, default=None,
+                        help="share of starts at episode steps >= --late-from (default: the checkpoint's "
+                             "actor_critic.late_start_fraction)")
+    parser.add_argument("--late-from", type=int, default=None,
+                        help="first episode step of a late start (default: actor_critic.late_start_step)")
+    parser.add_argument("--eval-seeds", type=int, nargs="+", default=[1234],
+                        help="score the final agent on each of these world sets (the first is the headline)")
+    parser.add_argument("--reset-actor-head", action="store_true",
+                        help="with --init-from: zero the policy layer (uniform policy, features and critic kept)")
     parser.add_argument("--curve-png", type=Path, default=None, help="learning-curve PNG (with --curve-every)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -82,6 +95,10 @@ def main() -> None:
         config.horizon = args.horizon
     if args.entropy_weight is not None:
         config.entropy_weight = args.entropy_weight
+    if args.late_fraction is not None:
+        config.late_start_fraction = args.late_fraction
+    if args.late_from is not None:
+        config.late_start_step = args.late_from
     if args.unlocked_input:
         config.unlocked_input = components.world_model.num_achievements
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=ckpt.config.sampler.alpha, seed=args.seed)
@@ -89,8 +106,13 @@ def main() -> None:
     net = ActorCritic(config)
     if args.init_from is not None:
         load_actor_critic(load_checkpoint(args.init_from), net)
+    if args.reset_actor_head:
+        torch.nn.init.zeros_(net.actor.weight)
+        torch.nn.init.zeros_(net.actor.bias)
     trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
-                                 StoreStarts(sampler, config.burn_in, newest=args.starts_newest), config, "cpu",
+                                 StoreStarts(sampler, config.burn_in, newest=args.starts_newest,
+                                            late_fraction=config.late_start_fraction,
+                                            late_from=config.late_start_step), config, "cpu",
                                  seed=args.seed)
     curve, imagined, entropies, train_s = [], [], [], 0.0
 
@@ -123,7 +145,10 @@ def main() -> None:
                                                           "train_s": round(train_s, 1), "store": str(args.store),
                                                           "frozen_world_model": str(args.ckpt)}}
         save_checkpoint(args.save, ckpt.config, modules, extra_tensors=bank, provenance=provenance)
-    policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=1234)
+    finals = []
+    for eval_seed in args.eval_seeds:
+        policy = ActorCriticPolicy(trainer.online.eval(), temperature=1.0, seed=eval_seed)
+        finals.append({"eval_seed": eval_seed, **score(policy, "crafter", args.episodes, envs=8, seed=eval_seed)})
     result = {
         "seed": args.seed,
         "updates": args.updates,
@@ -133,13 +158,17 @@ def main() -> None:
         "batch": config.batch_size,
         "horizon": config.horizon,
         "starts_newest": args.starts_newest,
+        "reset_actor_head": args.reset_actor_head,
+        "late_start_fraction": config.late_start_fraction,
+        "late_start_step": config.late_start_step,
         "entropy_weight": config.entropy_weight,
         "unlocked_input": config.unlocked_input,
         "unlocked_lr_scale": config.unlocked_lr_scale,
         "imagined_return_per_update": [round(v, 4) for v in imagined],
         "policy_entropy_per_update": [round(v, 4) for v in entropies],
         "curve": curve,
-        **score(policy, "crafter", args.episodes, envs=8, seed=1234),
+        **finals[0],
+        "other_eval_seeds": finals[1:],
         "deltasim": deltasim.__file__,
     }
     print(json.dumps(result), flush=True)

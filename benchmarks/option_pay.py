@@ -131,11 +131,12 @@ class OptionActor:
         return np.full(self.n, first if t == 0 else NOOP)
 
 
-def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int,
-             seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in copies of the real states."""
+def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int,
+             actor=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in copies of the real states (`actor`:
+    any callable (obs, unlocked) -> actions in place of the named option's `OptionActor`)."""
     envs = [copy.deepcopy(s.env) for s in snaps]
-    actor = OptionActor(option, ckpt, snaps, seed)
+    actor = OptionActor(option, ckpt, snaps, seed) if actor is None else actor
     obs = np.stack([s.frames[-1] for s in snaps])
     unlocked = np.stack([s.unlocked[-1] for s in snaps])
     start = unlocked.copy()
@@ -152,13 +153,13 @@ def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int,
     return (unlocked & ~start).astype(float), paid, died
 
 
-def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int,
-              seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int,
+              actor=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in the dream from the states' real
-    contexts."""
+    contexts (`actor` as in `run_real`)."""
     env = make_dream_vector_env(ckpt, num_envs=len(snaps), horizon=horizon + 1)
     obs, _ = env.reset(seed=seed, options={"starts": snapshot_contexts(snaps)})
-    actor = OptionActor(option, ckpt, snaps, seed)
+    actor = OptionActor(option, ckpt, snaps, seed) if actor is None else actor
     unlocked = np.stack([s.unlocked[-1] for s in snaps])
     alive, died = np.ones(len(snaps), dtype=bool), np.zeros(len(snaps), dtype=bool)
     total, paid = np.zeros((len(snaps), len(ACHIEVEMENTS))), np.zeros(len(snaps))

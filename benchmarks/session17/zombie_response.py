@@ -1,0 +1,108 @@
+"""Session 17, issue 13: what does a checkpoint's native agent do when a zombie stands next to it? Every measured
+agent dies at Crafter's first dusk, zombies taking two thirds of its health (`session16/sleep_and_deaths.py`).
+A zombie has 5 health, a bare-handed `do` takes 1, and an adjacent zombie hits for 2 every 6 steps, so facing it
+and pressing `do` five times kills it for ~2-4 health lost. On real test worlds (seeds 5000+, temperature 1), at
+every step with a zombie at Manhattan distance 1 this counts whether the player faces it and what it does:
+`do` (attacks if facing), a move toward it (turns to face it: the tile is taken), a move away, or anything else.
+
+    .venv/bin/python benchmarks/session17/zombie_response.py CKPT|random [--episodes 32] --out OUT.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session16"))
+from sleep_and_deaths import damage_source  # noqa: E402
+
+from deltasim.checkpoint import load_checkpoint  # noqa: E402
+from deltasim.data.policies import RandomPolicy, observe_infos, reset_policy  # noqa: E402
+from deltasim.envs import make_real_env  # noqa: E402
+from deltasim.envs.crafter import ACTION_NAMES, NUM_ACTIONS  # noqa: E402
+from deltasim.training.agents import native_agent_from_checkpoint  # noqa: E402
+
+DO = ACTION_NAMES.index("do")
+MOVES = {ACTION_NAMES.index(f"move_{name}"): np.array(d) for name, d in
+         (("left", (-1, 0)), ("right", (1, 0)), ("up", (0, -1)), ("down", (0, 1)))}
+
+
+def adjacent_zombie(env):
+    """The first zombie at Manhattan distance 1 of the player, or None."""
+    world, player = env.crafter_env._world, env.crafter_env._player
+    for obj in world.objects:
+        if type(obj).__name__ == "Zombie" and obj.distance(player) == 1:
+            return obj
+    return None
+
+
+def response(action: int, player, zombie) -> str:
+    """How `action` answers the adjacent `zombie`."""
+    toward = np.asarray(zombie.pos) - np.asarray(player.pos)
+    if action == DO:
+        return "do_facing" if tuple(player.facing) == tuple(toward) else "do_not_facing"
+    if action in MOVES:
+        return "move_toward" if (MOVES[action] == toward).all() else (
+            "move_away" if (MOVES[action] == -toward).all() else "move_side")
+    return "other"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpt", help="a checkpoint with a native agent, or `random`")
+    parser.add_argument("--episodes", type=int, default=32)
+    parser.add_argument("--seed", type=int, default=5000)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    n = args.episodes
+    if args.ckpt == "random":
+        policy = RandomPolicy(NUM_ACTIONS, seed=args.seed)
+    else:
+        policy = native_agent_from_checkpoint(load_checkpoint(Path(args.ckpt)), seed=args.seed).policy
+    envs = [make_real_env("crafter") for _ in range(n)]
+    obs, infos = map(list, zip(*[env.reset(seed=args.seed + i) for i, env in enumerate(envs)], strict=True))
+    done, lengths = np.zeros(n, bool), np.zeros(n, int)
+    answers, facing, lost, kills = collections.Counter(), collections.Counter(), collections.Counter(), 0
+    reset_policy(policy, np.arange(n))
+    with torch.no_grad():
+        while not done.all():
+            observe_infos(policy, {"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
+            actions = policy(np.stack(obs))
+            for i, env in enumerate(envs):
+                if done[i]:
+                    continue
+                player = env.crafter_env._player
+                zombie = None if player.sleeping else adjacent_zombie(env)
+                if zombie is not None:
+                    toward = tuple(np.asarray(zombie.pos) - np.asarray(player.pos))
+                    facing["facing" if tuple(player.facing) == toward else "not_facing"] += 1
+                    answers[response(int(actions[i]), player, zombie)] += 1
+                health, defeated = player.health, player.achievements["defeat_zombie"]
+                obs[i], _, terminated, truncated, infos[i] = env.step(int(actions[i]))
+                kills += player.achievements["defeat_zombie"] - defeated
+                if player.health < health:
+                    lost[damage_source(env)] += health - player.health
+                lengths[i] += 1
+                done[i] = terminated or truncated
+    steps = sum(answers.values())
+    result = {
+        "ckpt": args.ckpt, "episodes": n, "mean_length": float(lengths.mean()),
+        "steps_with_adjacent_zombie": steps, "per_episode": steps / n,
+        "facing_share": facing["facing"] / max(1, steps),
+        "response_share": {k: round(v / max(1, steps), 4) for k, v in sorted(answers.items())},
+        "p_do_when_facing": answers["do_facing"] / max(1, facing["facing"]),
+        "zombies_killed": kills, "health_lost_by_source": dict(lost),
+    }
+    print(json.dumps(result, indent=1))
+    args.out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
