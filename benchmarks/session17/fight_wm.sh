@@ -2,7 +2,7 @@
 # Session 17: the shipped world model fine-tuned UPDATES more updates on STORE (a quarter of each batch centred on
 # an unlock or episode end, as it was trained), put beside the shipped agent (runs/s17/NAME.safetensors); then
 # whether its dream pays fighting a zombie (zombie_fight_pay.py), and the shipped agent trained AGENT_UPDATES more
-# updates in it, scored at eval seeds 999 and 1234 (agent_frozen_dream.py).
+# updates in it, scored at eval seeds 999 and 1234 (agent_frozen_dream.py; AGENT_UPDATES 0: no agent).
 #   benchmarks/session17/fight_wm.sh NAME STORE [UPDATES] [AGENT_UPDATES] [THREADS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -17,7 +17,7 @@ $PY benchmarks/session9/combine.py "runs/s17/$NAME.wm.safetensors" checkpoints/c
   "runs/s17/$NAME.safetensors"
 $PY benchmarks/session17/zombie_fight_pay.py "runs/s17/$NAME.safetensors" --threads "$THREADS" \
   --out "benchmarks/results/zombie_fight_pay_session17_$NAME.json"
-$PY benchmarks/agent_frozen_dream.py --ckpt "runs/s17/$NAME.safetensors" --init-from checkpoints/crafter-cpu.safetensors \
+[ "$AGENT_UPDATES" -gt 0 ] && $PY benchmarks/agent_frozen_dream.py --ckpt "runs/s17/$NAME.safetensors" --init-from checkpoints/crafter-cpu.safetensors \
   --store "$STORE" --updates "$AGENT_UPDATES" --eval-seeds 999 1234 --threads "$THREADS" \
   --save "runs/s17/$NAME.agent.safetensors" --out "benchmarks/results/agent_frozen_dream_session17_$NAME.json"
 echo "$NAME DONE $(date)"
