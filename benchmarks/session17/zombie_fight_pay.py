@@ -30,11 +30,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from option_pay import Snapshot, run_dream, run_real, summary  # noqa: E402
-from zombie_response import adjacent_zombie  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint  # noqa: E402
 from deltasim.data.zombie_fights import DO, MOVE_TOWARD  # noqa: E402
-from deltasim.envs.crafter import ACHIEVEMENTS, CrafterEnv  # noqa: E402
+from deltasim.envs.crafter import ACHIEVEMENTS, CrafterEnv, adjacent_zombie_direction  # noqa: E402
 from deltasim.training.agents import native_agent_from_checkpoint  # noqa: E402
 
 DEFEAT = ACHIEVEMENTS.index("defeat_zombie")
@@ -65,13 +64,12 @@ def zombie_snapshots(ckpt, envs: int, states: int, gap: int, seed: int, burn_in:
             unlocked.append(info["achievements_vector"] > 0)
             del frames[: -(burn_in + 1)], acts[: -burn_in], unlocked[: -(burn_in + 1)]
             obs[k], infos[k] = o, info
-            player = env.crafter_env._player
-            zombie = None if player.sleeping else adjacent_zombie(env)
-            if zombie is not None and t - last[k] >= gap and len(acts) == burn_in and len(snaps) < states:
+            toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
+            if not env.crafter_env._player.sleeping and toward.any() and t - last[k] >= gap and len(acts) == burn_in and len(snaps) < states:
                 last[k] = t
                 snaps.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
                                       dict(info["inventory"]), int(env.crafter_env._step)))
-                dirs.append(np.asarray(zombie.pos) - np.asarray(player.pos))
+                dirs.append(toward)
         if len(snaps) >= states:
             break
     return snaps, np.stack(dirs)

@@ -24,32 +24,22 @@ from sleep_and_deaths import damage_source  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint  # noqa: E402
 from deltasim.data.policies import RandomPolicy, observe_infos, reset_policy  # noqa: E402
+from deltasim.data.zombie_fights import DO, MOVE_TOWARD  # noqa: E402
 from deltasim.envs import make_real_env  # noqa: E402
-from deltasim.envs.crafter import ACTION_NAMES, NUM_ACTIONS  # noqa: E402
+from deltasim.envs.crafter import NUM_ACTIONS, adjacent_zombie_direction  # noqa: E402
 from deltasim.training.agents import native_agent_from_checkpoint  # noqa: E402
 
-DO = ACTION_NAMES.index("do")
-MOVES = {ACTION_NAMES.index(f"move_{name}"): np.array(d) for name, d in
-         (("left", (-1, 0)), ("right", (1, 0)), ("up", (0, -1)), ("down", (0, 1)))}
+STEP_OF_MOVE = {action: np.array(step) for step, action in MOVE_TOWARD.items()}
+"""Move action -> its unit step."""
 
 
-def adjacent_zombie(env):
-    """The first zombie at Manhattan distance 1 of the player, or None."""
-    world, player = env.crafter_env._world, env.crafter_env._player
-    for obj in world.objects:
-        if type(obj).__name__ == "Zombie" and obj.distance(player) == 1:
-            return obj
-    return None
-
-
-def response(action: int, player, zombie) -> str:
-    """How `action` answers the adjacent `zombie`."""
-    toward = np.asarray(zombie.pos) - np.asarray(player.pos)
+def response(action: int, player, toward: np.ndarray) -> str:
+    """How `action` answers the zombie at step `toward` from the player."""
     if action == DO:
         return "do_facing" if tuple(player.facing) == tuple(toward) else "do_not_facing"
-    if action in MOVES:
-        return "move_toward" if (MOVES[action] == toward).all() else (
-            "move_away" if (MOVES[action] == -toward).all() else "move_side")
+    if action in STEP_OF_MOVE:
+        return "move_toward" if (STEP_OF_MOVE[action] == toward).all() else (
+            "move_away" if (STEP_OF_MOVE[action] == -toward).all() else "move_side")
     return "other"
 
 
@@ -79,11 +69,10 @@ def main() -> None:
                 if done[i]:
                     continue
                 player = env.crafter_env._player
-                zombie = None if player.sleeping else adjacent_zombie(env)
-                if zombie is not None:
-                    toward = tuple(np.asarray(zombie.pos) - np.asarray(player.pos))
-                    facing["facing" if tuple(player.facing) == toward else "not_facing"] += 1
-                    answers[response(int(actions[i]), player, zombie)] += 1
+                toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
+                if not player.sleeping and toward.any():
+                    facing["facing" if tuple(player.facing) == tuple(toward) else "not_facing"] += 1
+                    answers[response(int(actions[i]), player, toward)] += 1
                 health, defeated = player.health, player.achievements["defeat_zombie"]
                 obs[i], _, terminated, truncated, infos[i] = env.step(int(actions[i]))
                 kills += player.achievements["defeat_zombie"] - defeated
