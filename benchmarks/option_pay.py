@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,9 +59,13 @@ class Snapshot:
     step: int  # the episode's step count at the copy (Crafter's day: dusk from ~150, the darkest at 210)
 
 
-def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed: int) -> list[Snapshot]:
-    """Play `envs` real test worlds with the checkpoint's agent; copy every episode that has run >= burn_in
-    steps at each step of `snapshots`."""
+def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed: int,
+                      should_copy: Callable[[int, CrafterEnv, int], bool] | None = None,
+                      limit: int | None = None) -> list[Snapshot]:
+    """Play `envs` real test worlds with the checkpoint's agent for max(snapshots) steps; copy every episode
+    that has run >= burn_in steps at each step of `snapshots`, or, with `should_copy`, wherever
+    `should_copy(k, env, t)` is True (world k's env after step t; asked only once the context is full); at most
+    `limit` copies."""
     policy = native_agent_from_checkpoint(ckpt, seed=seed).policy
     real = [CrafterEnv(seed=seed + i) for i in range(envs)]
     first = [e.reset() for e in real]
@@ -83,9 +88,13 @@ def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed:
             unlocked.append(info["achievements_vector"] > 0)
             del frames[: -(burn_in + 1)], acts[: -burn_in], unlocked[: -(burn_in + 1)]
             obs[k], infos[k] = o, info
-            if t in snapshots and len(frames) == burn_in + 1 and len(acts) == burn_in:
+            if len(frames) != burn_in + 1 or len(acts) != burn_in or (limit is not None and len(out) >= limit):
+                continue
+            if (t in snapshots) if should_copy is None else should_copy(k, env, t):
                 out.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
                                     dict(info["inventory"]), int(env.crafter_env._step)))
+        if limit is not None and len(out) >= limit:
+            break
     return out
 
 

@@ -20,7 +20,6 @@ episodes with 95% bootstrap intervals over the copied states, and the summed rew
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 from pathlib import Path
@@ -29,12 +28,11 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from option_pay import Snapshot, run_dream, run_real, summary  # noqa: E402
+from option_pay import Snapshot, play_to_snapshots, run_dream, run_real, summary  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint  # noqa: E402
 from deltasim.data.zombie_fights import DO, MOVE_TOWARD  # noqa: E402
 from deltasim.envs.crafter import ACHIEVEMENTS, CrafterEnv, adjacent_zombie_direction  # noqa: E402
-from deltasim.training.agents import native_agent_from_checkpoint  # noqa: E402
 
 DEFEAT = ACHIEVEMENTS.index("defeat_zombie")
 
@@ -42,36 +40,17 @@ DEFEAT = ACHIEVEMENTS.index("defeat_zombie")
 def zombie_snapshots(ckpt, envs: int, states: int, gap: int, seed: int, burn_in: int = 5,
                      max_steps: int = 400) -> tuple[list[Snapshot], np.ndarray]:
     """Copies of real states with a zombie next to the awake player, and the (N, 2) direction to it."""
-    policy = native_agent_from_checkpoint(ckpt, seed=seed).policy
-    real = [CrafterEnv(seed=seed + i) for i in range(envs)]
-    first = [e.reset() for e in real]
-    obs, infos = np.stack([o for o, _ in first]), [i for _, i in first]
-    history = [([o], [], [i["achievements_vector"] > 0]) for o, i in first]
-    last = np.full(envs, -gap)
-    snaps, dirs = [], []
-    for t in range(1, max_steps + 1):
-        policy.observe_infos({"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
-        actions = policy(obs)
-        for k, env in enumerate(real):
-            o, _, terminated, truncated, info = env.step(int(actions[k]))
-            frames, acts, unlocked = history[k]
-            acts.append(int(actions[k]))
-            if terminated or truncated:
-                o, info = env.reset()
-                policy.reset(np.array([k]))
-                history[k] = frames, acts, unlocked = [], [], []
-            frames.append(o)
-            unlocked.append(info["achievements_vector"] > 0)
-            del frames[: -(burn_in + 1)], acts[: -burn_in], unlocked[: -(burn_in + 1)]
-            obs[k], infos[k] = o, info
-            toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
-            if not env.crafter_env._player.sleeping and toward.any() and t - last[k] >= gap and len(acts) == burn_in and len(snaps) < states:
-                last[k] = t
-                snaps.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
-                                      dict(info["inventory"]), int(env.crafter_env._step)))
-                dirs.append(toward)
-        if len(snaps) >= states:
-            break
+    last, dirs = np.full(envs, -gap), []
+
+    def near_zombie(k: int, env: CrafterEnv, t: int) -> bool:
+        toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
+        if env.crafter_env._player.sleeping or not toward.any() or t - last[k] < gap:
+            return False
+        last[k] = t
+        dirs.append(toward)
+        return True
+
+    snaps = play_to_snapshots(ckpt, envs, [max_steps], burn_in, seed, should_copy=near_zombie, limit=states)
     return snaps, np.stack(dirs)
 
 
