@@ -1,7 +1,7 @@
 """Update throughput of the three trainers: samples/s, GFLOP/s and share of the same run's fp32 peak.
 
     .venv/bin/python benchmarks/training_speed.py --store runs/store [--presets cpu] [--threads 2] [--repeats 3]
-        [--batch B T] [--trainers tokenizer world_model actor_critic] [--nchw]
+        [--batch B T] [--trainers tokenizer world_model actor_critic] [--nchw] [--ac-batch 16 64]
         [--out benchmarks/results/training_speed.json]
 
 For each preset: the tokenizer, world-model (with the token cache, as the world-model stage trains it, and
@@ -14,12 +14,15 @@ batch to B segments of T frames (the reference code was timed at `paper` sizes w
 own tokenizer batch does not fit in 24 GiB of RAM). The trainers run in their CPU training layout (channels_last
 convolutions with the fused GroupNorm + SiLU kernel, `cnn_inference.training_layout`); `--nchw` also times each
 update with it off (rows `*_nchw`, PyTorch's NCHW ops: the trainers before session 15), alternating with the
-layout's rows update by update on the same batch, so that both see the same machine.
+layout's rows update by update on the same batch, so that both see the same machine. `--ac-batch B ...` also
+times the actor-critic update with B imagined rows instead of the preset's (rows `actor_critic_batch{B}`): the
+dream's CNNs and KV-cached matmuls run B rows at a time, so the share of peak rises with B.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -68,7 +71,7 @@ TRAINERS = ("tokenizer", "world_model", "actor_critic")
 
 
 def measure(preset: str, store: EpisodeStore, repeats: int, batch: tuple[int, int] | None = None,
-            trainers: tuple[str, ...] = TRAINERS, nchw: bool = False) -> dict:
+            trainers: tuple[str, ...] = TRAINERS, nchw: bool = False, ac_batches: tuple[int, ...] = ()) -> dict:
     """Rows of one preset: per trainer, seconds per update, samples/s and GFLOP/s."""
     torch.manual_seed(0)
     config = make_config(preset)
@@ -112,12 +115,14 @@ def measure(preset: str, store: EpisodeStore, repeats: int, batch: tuple[int, in
             wm.batch_size * wm.seq_len, "frames")
     if "actor_critic" not in trainers:
         return rows
-    ac = config.actor_critic
-    ac_trainer = ActorCriticTrainer(ActorCritic(ac), components.tokenizer, components.world_model,
-                                    StoreStarts(sampler, ac.burn_in), ac, "cpu", seed=0)
-    contexts = ac_trainer.sample_contexts()  # one batch of starts for every timed update, as for the others
-    row("actor_critic", ac_trainer, lambda: ac_trainer.train_step(contexts), ac.batch_size * ac.horizon,
-        "imagined_steps")
+    for i, rows_per_update in enumerate((config.actor_critic.batch_size, *ac_batches)):
+        ac = dataclasses.replace(config.actor_critic, batch_size=rows_per_update)
+        ac_trainer = ActorCriticTrainer(ActorCritic(ac), components.tokenizer, components.world_model,
+                                        StoreStarts(sampler, ac.burn_in), ac, "cpu", seed=0)
+        contexts = ac_trainer.sample_contexts()  # one batch of starts for every timed update, as for the others
+        name = "actor_critic" if i == 0 else f"actor_critic_batch{rows_per_update}"  # i = 0: the preset's batch
+        row(name, ac_trainer, lambda t=ac_trainer, c=contexts: t.train_step(c), ac.batch_size * ac.horizon,
+            "imagined_steps")
     return rows
 
 
@@ -130,13 +135,16 @@ def main() -> None:
     parser.add_argument("--batch", type=int, nargs=2, metavar=("B", "T"), default=None)
     parser.add_argument("--trainers", nargs="+", default=list(TRAINERS), choices=TRAINERS)
     parser.add_argument("--nchw", action="store_true", help="also time every update without the CPU layout")
+    parser.add_argument("--ac-batch", type=int, nargs="*", default=[],
+                        help="also time the actor-critic update with these numbers of imagined rows")
     parser.add_argument("--out", type=Path, default=RESULTS / "training_speed.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     store = EpisodeStore.open(args.store)
     before = fp32_mix_kernels(torch.device("cpu"))
     batch = None if args.batch is None else tuple(args.batch)
-    presets = {preset: measure(preset, store, args.repeats, batch, tuple(args.trainers), args.nchw)
+    presets = {preset: measure(preset, store, args.repeats, batch, tuple(args.trainers), args.nchw,
+                               tuple(args.ac_batch))
                for preset in args.presets}
     after = fp32_mix_kernels(torch.device("cpu"))
     peak = max(*before.values(), *after.values())
