@@ -1,0 +1,255 @@
+"""How many reward and death events could any simulator find at the right step? The game against itself, and the dream.
+
+    .venv/bin/python benchmarks/event_ceiling.py CKPT [--envs 64] [--snapshots 30 45 ... 285] [--copies 4]
+        [--horizon 15] [--dream-temperatures 0.5 0] [--extra-ckpts CKPT2 ...] [--arrays DIR] [--out benchmarks/results/event_ceiling.json]
+
+`rollout_fidelity.py` counts an imagined reward event as found only at the real step with the real sign, and an
+imagined end only within one step of the real death (issue 12's target: recall >= 50%). Crafter is stochastic:
+zombies and skeletons move and strike at random, creatures spawn and vanish at random; so even a perfect
+simulator, the game itself from the very same state under the very same actions, would not repeat every event
+at the same step. This measures that ceiling on live states.
+
+`--envs` real test worlds (seeds never trained on) are played by the checkpoint's actor-critic and copied
+(`copy.deepcopy`: the same world, creatures and hidden counters) at each step of `--snapshots` with their real
+5-transition context (`option_pay.play_to_snapshots`). From each copy the agent plays `--horizon` steps once:
+the *reference* future (its actions, rewards and deaths). Then, under exactly those actions (noop after the
+reference's end), scored against the reference with `rollout_fidelity`'s own `reward_detection` and
+`termination_detection`:
+
+- `game_same_draws`: one more copy of the state, its random generator as copied: a check of the replay (only
+  Crafter's object order by memory address can make it diverge, `crafter_reproducibility.py`);
+- `game_fresh_draws`: `--copies` copies of the state whose world generator is reseeded (`RandomState.seed`,
+  shared by every creature): what a perfect simulator that knows every hidden counter would sample; its recall
+  is the ceiling of any world model's recall on this measure;
+- `dream`: the checkpoint's dream started from the state's real context, `--copies` samples per state
+  (`--dream-temperatures`: the same dream with colder Δ-token sampling, rows `dream@T`, 0 = the most likely
+  tokens; `--extra-ckpts`: other checkpoints' dreams, rows `dream:NAME`; all from the same states and actions).
+
+Intervals: 95% bootstrap over states (a state's copies stay together). `by_step`: real events and hits per future
+step h = 1..H (at h = 1 the dream's context is all real: the heads' own quality, without drift);
+`unlocks_by_achievement`: per achievement, the same-step recall of its unlocks (all steps and h = 1) and how
+often the predictor unlocks it at all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from option_pay import OptionActor, Snapshot, play_to_snapshots, snapshot_contexts
+
+from deltasim.checkpoint import load_checkpoint
+from deltasim.dream.registration import make_dream_vector_env
+from deltasim.envs.crafter import ACHIEVEMENTS
+from deltasim.eval.rollout_fidelity import REWARD_EVENT, reward_detection, termination_detection
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def reference_futures(ckpt, snaps: list[Snapshot], horizon: int, seed: int) -> dict[str, np.ndarray]:
+    """The agent's own `horizon` steps from a copy of every state: actions, rewards, terminated (S, H), and
+    `valid` (S, H): the step starts on a real frame (alive, or the step right after the end, as in
+    `rollout_fidelity`), and unlocks (S, H, A): the achievements each step unlocked. Actions after the end are
+    noop (0)."""
+    envs = [copy.deepcopy(s.env) for s in snaps]
+    actor = OptionActor("agent", ckpt, snaps, seed)
+    n = len(snaps)
+    obs = np.stack([s.frames[-1] for s in snaps])
+    unlocked = np.stack([s.unlocked[-1] for s in snaps])
+    out = {"actions": np.zeros((n, horizon), np.int64), "rewards": np.zeros((n, horizon), np.float32),
+           "terminated": np.zeros((n, horizon), bool), "valid": np.zeros((n, horizon), bool),
+           "unlocks": np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)}
+    alive, ended_at = np.ones(n, bool), np.full(n, -10)
+    for t in range(horizon):
+        actions = actor(obs, unlocked)
+        out["valid"][:, t] = alive | (ended_at == t - 1)
+        for k in np.flatnonzero(alive):
+            o, r, terminated, truncated, info = envs[k].step(int(actions[k]))
+            out["actions"][k, t], out["rewards"][k, t], out["terminated"][k, t] = actions[k], r, terminated
+            out["unlocks"][k, t] = (info["achievements_vector"] > 0) & ~unlocked[k]
+            obs[k], unlocked[k] = o, info["achievements_vector"] > 0
+            if terminated or truncated:
+                alive[k], ended_at[k] = False, t
+    return out
+
+
+def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
+                   reseed: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(S, H) rewards and terminated and (S, H, A) unlocks of `actions` replayed in fresh copies of the states;
+    `reseed`: reseed copy k's world generator with reseed + k (None: keep the copied generator)."""
+    n, horizon = actions.shape
+    rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
+    unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
+    for k, snap in enumerate(snaps):
+        env = copy.deepcopy(snap.env)
+        if reseed is not None:
+            env.crafter_env._world.random.seed(reseed + k)  # one generator, shared by the world and its objects
+        unlocked = snap.unlocked[-1].copy()
+        for t in range(horizon):
+            _, r, terminated, truncated, info = env.step(int(actions[k, t]))
+            rewards[k, t], ends[k, t] = r, terminated
+            unlocks[k, t] = (info["achievements_vector"] > 0) & ~unlocked
+            unlocked |= unlocks[k, t]
+            if terminated or truncated:
+                break
+    return rewards, ends, unlocks
+
+
+def replay_in_dream(ckpt, snaps: list[Snapshot], actions: np.ndarray, seed: int, batch: int = 256,
+                    temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(S, H) imagined rewards and terminated and (S, H, A) imagined unlocks of `actions` in the dream from the
+    states' real contexts (`temperature`: of the dream's Δ-token sampling, 0 = the most likely tokens)."""
+    n, horizon = actions.shape
+    rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
+    unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
+    for lo in range(0, n, batch):
+        part = snaps[lo:lo + batch]
+        env = make_dream_vector_env(ckpt, num_envs=len(part), horizon=horizon + 1, temperature=temperature)
+        env.reset(seed=seed + lo, options={"starts": snapshot_contexts(part)})
+        alive = np.ones(len(part), bool)
+        for t in range(horizon):
+            _, r, terminated, _, _ = env.step(actions[lo:lo + len(part), t])
+            rewards[lo:lo + len(part), t] = np.asarray(r) * alive  # nothing is paid after the dream's own end
+            ends[lo:lo + len(part), t] = np.asarray(terminated) & alive
+            unlocks[lo:lo + len(part), t] = env.dream.last_unlocks.cpu().numpy() & alive[:, None]
+            alive &= ~np.asarray(terminated)
+        env.close()
+    return rewards, ends, unlocks
+
+
+def scores(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, float]:
+    """rollout_fidelity's reward and termination figures of one predictor against the reference rows."""
+    r = reward_detection(imagined_r, ref["rewards"], ref["valid"])
+    e = termination_detection(imagined_end, ref["terminated"], ref["valid"])
+    keep = ("positive_real", "positive_hits", "positive_recall", "positive_precision", "negative_real",
+            "negative_hits", "negative_recall", "negative_precision", "achievement_real", "achievement_recall")
+    return {**{k: r[k] for k in keep}, **{f"termination_{k}": v for k, v in e.items()}}
+
+
+def recall_by_step(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict:
+    """Per future step h = 1..H: real events and hits (same step, same sign; deaths: the first imagined end within
+    one step of the real one, counted at the real death's step) of positive and negative rewards and deaths."""
+    valid, out = ref["valid"], {}
+    for name, sign in (("positive", 1.0), ("negative", -1.0)):
+        real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
+        hit = real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT)
+        out[name] = {"real": real.sum(axis=0).tolist(), "hits": hit.sum(axis=0).tolist()}
+    h = valid.shape[1]
+    real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
+    real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
+    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
+    hit = real_any & dream_any & (abs(real_at - dream_at) <= 1)
+    out["termination"] = {"real": np.bincount(real_at[real_any], minlength=h).tolist(),
+                          "hits": np.bincount(real_at[hit], minlength=h).tolist()}
+    return out
+
+
+def unlock_recall(imagined: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Per achievement with real unlocks: real unlocks (all steps, and at h = 1), the share unlocked at the same
+    step by the predictor (all steps; h = 1, whose dream context is all real), and the predictor's own unlocks
+    of it over all steps (calibration: are they as frequent as the real ones?)."""
+    real, valid = ref["unlocks"] & ref["valid"][..., None], ref["valid"][..., None]
+    hits, mine = real & imagined, imagined & valid
+    out = {}
+    for i, name in enumerate(ACHIEVEMENTS):
+        n = int(real[..., i].sum())
+        if n == 0:
+            continue
+        n1 = int(real[:, 0, i].sum())
+        out[name] = {"real": n, "recall": round(float(hits[..., i].sum()) / n, 3), "real_h1": n1,
+                     "recall_h1": round(float(hits[:, 0, i].sum()) / n1, 3) if n1 else None,
+                     "predicted": int(mine[..., i].sum())}
+    return out
+
+
+def recall_intervals(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray],
+                     groups: np.ndarray, seed: int, rounds: int = 1000) -> dict[str, list[float]]:
+    """95% bootstrap intervals over states (`groups`: each row's state) of the three recalls."""
+    valid = ref["valid"]
+    kinds = {}
+    for name, sign in (("positive", 1.0), ("negative", -1.0)):
+        real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
+        hit = real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT)
+        kinds[f"{name}_recall"] = (real.sum(axis=1), hit.sum(axis=1))
+    h = valid.shape[1]
+    real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
+    real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
+    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
+    kinds["termination_recall"] = (real_any.astype(int), (real_any & dream_any & (abs(real_at - dream_at) <= 1)))
+    states = np.unique(groups)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(states), size=(rounds, len(states)))
+    out = {}
+    for name, (real_n, hits) in kinds.items():
+        per_real = np.array([real_n[groups == g].sum() for g in states], float)
+        per_hit = np.array([hits[groups == g].sum() for g in states], float)
+        den = per_real[picks].sum(axis=1)
+        boot = np.where(den > 0, per_hit[picks].sum(axis=1) / np.maximum(den, 1), np.nan)
+        out[name] = [round(float(q), 3) for q in np.nanpercentile(boot, [2.5, 97.5])] if den.any() else None
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpt", type=Path)
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--snapshots", type=int, nargs="+", default=list(range(30, 300, 15)))
+    parser.add_argument("--copies", type=int, default=4)
+    parser.add_argument("--horizon", type=int, default=15)
+    parser.add_argument("--seed", type=int, default=60_000, help="real world seeds: seed, seed + 1, ...")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=RESULTS / "event_ceiling.json")
+    parser.add_argument("--dream-temperatures", type=float, nargs="*", default=[],
+                        help="also score the dream at these Δ-token temperatures (rows `dream@T`; 0: greedy)")
+    parser.add_argument("--extra-ckpts", type=Path, nargs="*", default=[],
+                        help="also score these checkpoints' dreams (rows `dream:NAME`) from the same states")
+    parser.add_argument("--arrays", type=Path, default=None, help="also write each predictor's arrays here (.npz)")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    ckpt = load_checkpoint(args.ckpt)
+    snaps = play_to_snapshots(ckpt, args.envs, sorted(set(args.snapshots)), ckpt.config.actor_critic.burn_in,
+                              args.seed)
+    ref = reference_futures(ckpt, snaps, args.horizon, args.seed + 1)
+    print(f"{len(snaps)} states, {int(ref['terminated'].any(axis=1).sum())} reference deaths", flush=True)
+    copies = args.copies
+    rows = [s for s in snaps for _ in range(copies)]
+    groups = np.repeat(np.arange(len(snaps)), copies)
+    ref_rows = {k: np.repeat(v, copies, axis=0) for k, v in ref.items()}
+    predictors = {
+        "game_same_draws": (replay_in_game(snaps, ref["actions"], None), ref, np.arange(len(snaps))),
+        "game_fresh_draws": (replay_in_game(rows, ref_rows["actions"], args.seed + 7), ref_rows, groups),
+        "dream": (replay_in_dream(ckpt, rows, ref_rows["actions"], args.seed + 11), ref_rows, groups),
+    }
+    for temperature in args.dream_temperatures:  # the same dream with colder Δ-token sampling
+        predictors[f"dream@{temperature:g}"] = (replay_in_dream(ckpt, rows, ref_rows["actions"], args.seed + 11,
+                                                                temperature=temperature), ref_rows, groups)
+    for extra in args.extra_ckpts:  # other world models' dreams from the same states under the same actions
+        predictors[f"dream:{extra.stem}"] = (replay_in_dream(load_checkpoint(extra), rows, ref_rows["actions"],
+                                                             args.seed + 11), ref_rows, groups)
+    result = {"ckpt": str(args.ckpt), "envs": args.envs, "snapshots": args.snapshots, "copies": copies,
+              "horizon": args.horizon, "states": len(snaps), "predictors": {}}
+    for name, ((rewards, ends, unlocks), reference, g) in predictors.items():
+        result["predictors"][name] = {**scores(rewards, ends, reference),
+                                      "unlocks_by_achievement": unlock_recall(unlocks, reference),
+                                      "intervals": recall_intervals(rewards, ends, reference, g, args.seed),
+                                      "by_step": recall_by_step(rewards, ends, reference)}
+        if args.arrays is not None:  # the raw (rows, H) arrays, for analyses beyond these figures
+            args.arrays.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(args.arrays / f"{name}.npz", rewards=rewards, ends=ends, unlocks=unlocks, groups=g,
+                                **{f"ref_{k}": v for k, v in reference.items()})
+        print(name, json.dumps(result["predictors"][name]), flush=True)
+    result["seconds"] = round(time.perf_counter() - start, 1)
+    result["load_average"] = [round(x, 2) for x in os.getloadavg()]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
