@@ -16,7 +16,9 @@ session 6. Separates what the heads know from what the open-loop dream's diverge
 predicted reward is what the dream pays in expectation: the reward head's mean plus the unlock head's
 probabilities summed over the achievements not yet unlocked. `pay_at_unlocks` / `pay_elsewhere`: that expected
 pay summed over the steps with a real unlock (r > 0.5) and, positive part, over all others (the game pays
-`real_pay_elsewhere` there: health gains).
+`real_pay_elsewhere` there: health gains). `unlocks_by_achievement` (with achievement memory): per achievement,
+the unlock head's calibrated probability at the steps whose action really unlocked it (mean, and the share above
+0.5) and its probability summed over all steps (against the real count).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from einops import rearrange
 from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import segment_bits
+from deltasim.envs.crafter import ACHIEVEMENTS
 from deltasim.models.build import build_components
 from deltasim.models.reward_readout import calibrated_end_logits, calibrated_unlock_logits
 from deltasim.training.token_cache import TokenCache
@@ -68,12 +71,16 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
                     seen[j + 1] = prev[0]
             unlocked = None
             if memory:
-                unlocked = torch.from_numpy(segment_bits(store.info(episode).unlock_steps, lo, n)[0])[None]
+                bits = segment_bits(store.info(episode).unlock_steps, lo, n)
+                unlocked = torch.from_numpy(bits[0])[None]
             heads = wm(seen[None], actions[None, lo:hi], ids, unlocked=unlocked)
             scored = slice(0 if lo == 0 else WINDOW // 2, n)
             pay = wm.expected_rewards(heads.logits_rewards)
             if memory:  # + the expected number of unlocks among the achievements still open
-                pay = pay + (torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks)) * ~unlocked).sum(-1)
+                p_unlock = torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks)) * ~unlocked
+                pay = pay + p_unlock.sum(-1)
+                out.setdefault("p_unlock", []).append(p_unlock[0, scored].numpy())  # (n, A)
+                out.setdefault("unlocks", []).append(bits[1][scored])
             out["pred_reward"].append(pay[0, scored].numpy())
             ends = calibrated_end_logits(wm.config, heads.logits_ends).softmax(-1)[0, :, 1]
             out["pred_end"].append(ends[scored].numpy())
@@ -109,6 +116,13 @@ def figures(o: dict[str, np.ndarray]) -> dict[str, float]:
         "pay_at_unlocks": float(pr[r > 0.5].sum()), "pay_elsewhere": float(np.clip(pr[r <= 0.5], 0, None).sum()),
         "real_pay_elsewhere": float(np.clip(r[r <= 0.5], 0, None).sum()),
     })
+    if "p_unlock" in o:  # per achievement: the unlock head's probability where the real step unlocked it
+        p, real = o["p_unlock"], o["unlocks"]
+        res["unlocks_by_achievement"] = {
+            name: {"real": int(real[:, i].sum()), "mean_p_at_unlock": round(float(p[real[:, i], i].mean()), 3),
+                   "recall_p_over_half": round(float((p[real[:, i], i] > 0.5).mean()), 3),
+                   "p_summed_over_all_steps": round(float(p[:, i].sum()), 1)}
+            for i, name in enumerate(ACHIEVEMENTS) if real[:, i].any()}
     return res
 
 
@@ -132,7 +146,7 @@ def main() -> None:
     result = {"ckpt": str(args.ckpt), "store": str(args.store), "raw_readout": args.raw_readout,
               "inputs": {name: figures(head_outputs(components, store, name)) for name in args.inputs}}
     for name, f in result["inputs"].items():
-        print(name, json.dumps({k: round(v, 3) for k, v in f.items()}), flush=True)
+        print(name, json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in f.items()}), flush=True)
     existing = json.loads(args.out.read_text()) if args.out.exists() else {}
     key = f"{args.ckpt}{' (raw readout)' if args.raw_readout else ''}"
     existing[key] = result
