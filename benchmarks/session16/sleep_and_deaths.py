@@ -42,6 +42,46 @@ def damage_source(env) -> str:
     return "vitals"
 
 
+class RealEpisodes:
+    """`episodes` real Crafter test worlds (seeds seed, seed + 1, ...) played at once by a checkpoint's native agent
+    (temperature 1) or, for `ckpt` = `random`, the uniform random policy. `steps()` yields (episode, env, action,
+    step) for every step of every running episode: inspect the env before, call `step()` once (it takes the action
+    and returns terminated, truncated, info), inspect it after. `lengths`: steps played per episode."""
+
+    def __init__(self, ckpt: str, episodes: int, seed: int) -> None:
+        if ckpt == "random":
+            self.policy = RandomPolicy(NUM_ACTIONS, seed=seed)
+        else:
+            self.policy = native_agent_from_checkpoint(load_checkpoint(Path(ckpt)), seed=seed).policy
+        self.envs = [make_real_env("crafter") for _ in range(episodes)]
+        self.seed = seed
+        self.lengths = np.zeros(episodes, int)
+
+    def steps(self):
+        n = len(self.envs)
+        obs, infos = map(list, zip(*[env.reset(seed=self.seed + i) for i, env in enumerate(self.envs)], strict=True))
+        done = np.zeros(n, bool)
+        reset_policy(self.policy, np.arange(n))
+        with torch.no_grad():
+            while not done.all():
+                observe_infos(self.policy, {"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
+                actions = self.policy(np.stack(obs))
+                for i, env in enumerate(self.envs):
+                    if done[i]:
+                        continue
+
+                    def step(i: int = i, env=env, action: int = int(actions[i])) -> tuple[bool, bool, dict]:
+                        obs[i], _, terminated, truncated, infos[i] = env.step(action)
+                        self.lengths[i] += 1
+                        done[i] = terminated or truncated
+                        return terminated, truncated, infos[i]
+
+                    before = self.lengths[i]
+                    yield i, env, int(actions[i]), step
+                    if self.lengths[i] != before + 1:
+                        raise RuntimeError("RealEpisodes.steps: call step() exactly once per yielded step")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("ckpt", help="a checkpoint with a native agent, or `random`")
@@ -51,38 +91,24 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     n = args.episodes
-    if args.ckpt == "random":
-        policy = RandomPolicy(NUM_ACTIONS, seed=args.seed)
-    else:
-        policy = native_agent_from_checkpoint(load_checkpoint(Path(args.ckpt)), seed=args.seed).policy
-    envs = [make_real_env("crafter") for _ in range(n)]
-    obs, infos = map(list, zip(*[env.reset(seed=args.seed + i) for i, env in enumerate(envs)], strict=True))
-    done, lengths = np.zeros(n, bool), np.zeros(n, int)
+    episodes = RealEpisodes(args.ckpt, n, args.seed)
     counts, ends, vitals_at_end, lost = collections.Counter(), collections.Counter(), [], collections.Counter()
-    reset_policy(policy, np.arange(n))
-    with torch.no_grad():
-        while not done.all():
-            observe_infos(policy, {"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
-            actions = policy(np.stack(obs))
-            for i, env in enumerate(envs):
-                if done[i]:
-                    continue
-                player = env.crafter_env._player
-                if player.sleeping:
-                    counts["asleep"] += 1
-                else:
-                    state = "below_full_energy" if player.inventory["energy"] < 9 else "full_energy"
-                    counts[state] += 1
-                    counts[f"{state}_sleep"] += int(actions[i] == SLEEP)
-                health = player.health
-                obs[i], _, terminated, truncated, infos[i] = env.step(int(actions[i]))
-                if player.health < health:
-                    lost[damage_source(env)] += health - player.health
-                lengths[i] += 1
-                if terminated or truncated:
-                    done[i] = True
-                    ends["died" if terminated else "time_limit"] += 1
-                    vitals_at_end.append([infos[i]["inventory"][k] for k in VITALS])
+    for _, env, action, step in episodes.steps():
+        player = env.crafter_env._player
+        if player.sleeping:
+            counts["asleep"] += 1
+        else:
+            state = "below_full_energy" if player.inventory["energy"] < 9 else "full_energy"
+            counts[state] += 1
+            counts[f"{state}_sleep"] += int(action == SLEEP)
+        health = player.health
+        terminated, truncated, info = step()
+        if player.health < health:
+            lost[damage_source(env)] += health - player.health
+        if terminated or truncated:
+            ends["died" if terminated else "time_limit"] += 1
+            vitals_at_end.append([info["inventory"][k] for k in VITALS])
+    lengths = episodes.lengths
     result = {
         "ckpt": args.ckpt, "episodes": n,
         "p_sleep_below_full_energy": counts["below_full_energy_sleep"] / max(1, counts["below_full_energy"]),

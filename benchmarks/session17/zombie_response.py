@@ -20,14 +20,10 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session16"))
-from sleep_and_deaths import damage_source  # noqa: E402
+from sleep_and_deaths import RealEpisodes, damage_source  # noqa: E402
 
-from deltasim.checkpoint import load_checkpoint  # noqa: E402
-from deltasim.data.policies import RandomPolicy, observe_infos, reset_policy  # noqa: E402
 from deltasim.data.zombie_fights import DO, MOVE_TOWARD  # noqa: E402
-from deltasim.envs import make_real_env  # noqa: E402
-from deltasim.envs.crafter import NUM_ACTIONS, adjacent_zombie_direction  # noqa: E402
-from deltasim.training.agents import native_agent_from_checkpoint  # noqa: E402
+from deltasim.envs.crafter import adjacent_zombie_direction  # noqa: E402
 
 STEP_OF_MOVE = {action: np.array(step) for step, action in MOVE_TOWARD.items()}
 """Move action -> its unit step."""
@@ -52,34 +48,20 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     n = args.episodes
-    if args.ckpt == "random":
-        policy = RandomPolicy(NUM_ACTIONS, seed=args.seed)
-    else:
-        policy = native_agent_from_checkpoint(load_checkpoint(Path(args.ckpt)), seed=args.seed).policy
-    envs = [make_real_env("crafter") for _ in range(n)]
-    obs, infos = map(list, zip(*[env.reset(seed=args.seed + i) for i, env in enumerate(envs)], strict=True))
-    done, lengths = np.zeros(n, bool), np.zeros(n, int)
+    episodes = RealEpisodes(args.ckpt, n, args.seed)
     answers, facing, lost, kills = collections.Counter(), collections.Counter(), collections.Counter(), 0
-    reset_policy(policy, np.arange(n))
-    with torch.no_grad():
-        while not done.all():
-            observe_infos(policy, {"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
-            actions = policy(np.stack(obs))
-            for i, env in enumerate(envs):
-                if done[i]:
-                    continue
-                player = env.crafter_env._player
-                toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
-                if not player.sleeping and toward.any():
-                    facing["facing" if tuple(player.facing) == tuple(toward) else "not_facing"] += 1
-                    answers[response(int(actions[i]), player, toward)] += 1
-                health, defeated = player.health, player.achievements["defeat_zombie"]
-                obs[i], _, terminated, truncated, infos[i] = env.step(int(actions[i]))
-                kills += player.achievements["defeat_zombie"] - defeated
-                if player.health < health:
-                    lost[damage_source(env)] += health - player.health
-                lengths[i] += 1
-                done[i] = terminated or truncated
+    for _, env, action, step in episodes.steps():
+        player = env.crafter_env._player
+        toward = adjacent_zombie_direction(env.crafter_env)  # (0, 0): none next to the player
+        if not player.sleeping and toward.any():
+            facing["facing" if tuple(player.facing) == tuple(toward) else "not_facing"] += 1
+            answers[response(action, player, toward)] += 1
+        health, defeated = player.health, player.achievements["defeat_zombie"]
+        step()
+        kills += player.achievements["defeat_zombie"] - defeated
+        if player.health < health:
+            lost[damage_source(env)] += health - player.health
+    lengths = episodes.lengths
     steps = sum(answers.values())
     result = {
         "ckpt": args.ckpt, "episodes": n, "mean_length": float(lengths.mean()),
