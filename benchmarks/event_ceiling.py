@@ -132,19 +132,29 @@ def scores(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.n
     return {**{k: r[k] for k in keep}, **{f"termination_{k}": v for k, v in e.items()}}
 
 
-def recall_by_step(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict:
-    """Per future step h = 1..H: real events and hits (same step, same sign; deaths: the first imagined end within
-    one step of the real one, counted at the real death's step) of positive and negative rewards and deaths."""
+def event_hits(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict:
+    """The events behind the recalls, as `rollout_fidelity` counts them: per sign, (S, H) real reward events and
+    hits (same step, same sign); deaths: (S,) whether the row's reference dies, at which step, and whether the
+    predictor's first end is within one step of it."""
     valid, out = ref["valid"], {}
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
         real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
-        hit = real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT)
-        out[name] = {"real": real.sum(axis=0).tolist(), "hits": hit.sum(axis=0).tolist()}
+        out[name] = (real, real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT))
     h = valid.shape[1]
     real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
     real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
     dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
-    hit = real_any & dream_any & (abs(real_at - dream_at) <= 1)
+    out["termination"] = (real_any, real_at, real_any & dream_any & (abs(real_at - dream_at) <= 1))
+    return out
+
+
+def recall_by_step(events: dict) -> dict:
+    """Per future step h = 1..H, from `event_hits`: real events and hits of positive and negative rewards and
+    deaths (a death counted at the real death's step)."""
+    out = {name: {"real": real.sum(axis=0).tolist(), "hits": hit.sum(axis=0).tolist()}
+           for name, (real, hit) in ((k, events[k]) for k in ("positive", "negative"))}
+    real_any, real_at, hit = events["termination"]
+    h = events["positive"][0].shape[1]
     out["termination"] = {"real": np.bincount(real_at[real_any], minlength=h).tolist(),
                           "hits": np.bincount(real_at[hit], minlength=h).tolist()}
     return out
@@ -168,20 +178,12 @@ def unlock_recall(imagined: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str,
     return out
 
 
-def recall_intervals(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray],
-                     groups: np.ndarray, seed: int, rounds: int = 1000) -> dict[str, list[float]]:
-    """95% bootstrap intervals over states (`groups`: each row's state) of the three recalls."""
-    valid = ref["valid"]
-    kinds = {}
-    for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
-        hit = real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT)
-        kinds[f"{name}_recall"] = (real.sum(axis=1), hit.sum(axis=1))
-    h = valid.shape[1]
-    real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
-    real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
-    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
-    kinds["termination_recall"] = (real_any.astype(int), (real_any & dream_any & (abs(real_at - dream_at) <= 1)))
+def recall_intervals(events: dict, groups: np.ndarray, seed: int, rounds: int = 1000) -> dict[str, list[float]]:
+    """95% bootstrap intervals over states (`groups`: each row's state) of the three recalls, from `event_hits`."""
+    kinds = {f"{name}_recall": (events[name][0].sum(axis=1), events[name][1].sum(axis=1))
+             for name in ("positive", "negative")}
+    real_any, _, hit = events["termination"]
+    kinds["termination_recall"] = (real_any.astype(int), hit)
     states = np.unique(groups)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(states), size=(rounds, len(states)))
@@ -236,10 +238,11 @@ def main() -> None:
     result = {"ckpt": str(args.ckpt), "envs": args.envs, "snapshots": args.snapshots, "copies": copies,
               "horizon": args.horizon, "states": len(snaps), "predictors": {}}
     for name, ((rewards, ends, unlocks), reference, g) in predictors.items():
+        events = event_hits(rewards, ends, reference)
         result["predictors"][name] = {**scores(rewards, ends, reference),
                                       "unlocks_by_achievement": unlock_recall(unlocks, reference),
-                                      "intervals": recall_intervals(rewards, ends, reference, g, args.seed),
-                                      "by_step": recall_by_step(rewards, ends, reference)}
+                                      "intervals": recall_intervals(events, g, args.seed),
+                                      "by_step": recall_by_step(events)}
         if args.arrays is not None:  # the raw (rows, H) arrays, for analyses beyond these figures
             args.arrays.mkdir(parents=True, exist_ok=True)
             np.savez_compressed(args.arrays / f"{name}.npz", rewards=rewards, ends=ends, unlocks=unlocks, groups=g,
