@@ -45,7 +45,8 @@ batch = Batch(frames=torch.randint(0, 256, (b, t, 3, 64, 64), dtype=torch.uint8)
               terminated=torch.zeros(b, t, dtype=torch.bool), truncated=torch.zeros(b, t, dtype=torch.bool),
               mask=torch.ones(b, t, dtype=torch.bool), episode_ids=torch.zeros(b, dtype=torch.long),
               starts=torch.zeros(b, dtype=torch.long), unlocked=torch.zeros(b, t, 22, dtype=torch.bool),
-              unlocks=torch.zeros(b, t, 22, dtype=torch.bool), unlocks_known=torch.zeros(b, dtype=torch.bool))
+              unlocks=torch.zeros(b, t, 22, dtype=torch.bool), unlocks_known=torch.zeros(b, dtype=torch.bool),
+              events=torch.zeros(b, t, 22, dtype=torch.bool), events_known=torch.zeros(b, dtype=torch.bool))
 trainer.train_step(batch)
 n, start = 0, time.perf_counter()
 while time.perf_counter() - start < seconds:

@@ -159,6 +159,12 @@ class WorldModelConfig:
     episodes record unlock steps (collected by this version)."""
     unlocks_weight: float = 1.0
     """Weight of the unlock head's loss (sum over achievements of the BCE, mean over real steps)."""
+    unlock_targets: Literal["first", "every"] = "first"
+    """What the unlock head learns. `first`: each achievement's first unlock, only while it is still locked.
+    `every` (beyond the paper): every step whose action raised the achievement's count, first time or not, on
+    every achievement (Crafter counts repeats); the dream still pays only those still locked, so the readout is
+    the same, and the head sees several times as many positives (the shipped agent's play: 11 drinks and 2 woods
+    per first one). Needs stores whose episodes record event steps (collected since session 19)."""
     unlock_prior_shift: tuple[float, ...] = ()
     """Readout only (no effect on training): per achievement, subtracted from the unlock head's logit before an
     imagined unlock is drawn. Event-balanced batches (`SamplerConfig.event_fraction` > 0) show achievement k's

@@ -29,7 +29,7 @@ from deltasim.data.collection_report import CollectionReport
 from deltasim.data.episode import Episode
 from deltasim.data.policies import Policy, observe_infos, reset_policy
 from deltasim.data.store import EpisodeStore
-from deltasim.data.unlocks import new_unlocks
+from deltasim.data.unlocks import counted_events, new_unlocks
 from deltasim.eval.atari_score import AtariSummary, atari_game, summarize_atari
 from deltasim.eval.crafter_score import ACHIEVEMENTS, summarize
 
@@ -45,19 +45,26 @@ class _Running:
     rewards: list[float] = field(default_factory=list)
     achievements: dict[str, int] = field(default_factory=dict)
     unlock_steps: dict[str, int] | None = None  # Crafter: first-unlock step per achievement; None elsewhere
+    event_steps: dict[str, list[int]] | None = None  # Crafter: every step each achievement's count rose
     episode_id: int | None = None
 
     def record_unlocks(self, achievements: dict[str, int]) -> None:
-        """After appending step t: note the achievements whose count left 0 with `achievements` (the info of
-        the step's result); without achievement info (not Crafter) unlock steps stay None."""
+        """After appending step t: note the achievements whose count left 0 (unlock steps) or rose (event
+        steps) with `achievements` (the info of the step's result); without achievement info (not Crafter) both
+        stay None."""
         if not achievements:
             return
         if self.unlock_steps is None:
             self.unlock_steps = {}
+        if self.event_steps is None:
+            self.event_steps = {}
         before = np.array([self.achievements.get(a, 0) for a in ACHIEVEMENTS])
         after = np.array([achievements[a] for a in ACHIEVEMENTS])
+        step = len(self.actions) - 1
         for name in new_unlocks(before, after):
-            self.unlock_steps.setdefault(name, len(self.actions) - 1)
+            self.unlock_steps.setdefault(name, step)
+        for name in counted_events(before, after):
+            self.event_steps.setdefault(name, []).append(step)
 
     def episode(self, terminated: bool = False, truncated: bool = False) -> Episode:
         n = len(self.actions)
@@ -73,6 +80,7 @@ class _Running:
             truncated=trunc,
             achievements=self.achievements,
             unlock_steps=self.unlock_steps,
+            event_steps=self.event_steps,
         )
 
 

@@ -2,7 +2,7 @@
 
 File format (a plain safetensors file, readable by `safetensors.safe_open`): the five arrays of `Episode`
 and string metadata {format, version, episode_id, split, complete, env_id, achievements (JSON), unlock_steps
-(JSON, optional), crc32}.
+(JSON, optional), event_steps (JSON, optional), crc32}.
 `crc32` is the CRC-32 of the whole data buffer (every array's bytes, in file order); files written before it
 existed have none and are read unchecked.
 """
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from deltasim.data.unlocks import check_unlock_steps
+from deltasim.data.unlocks import check_event_steps, check_unlock_steps
 
 ARRAY_FIELDS = ("frames", "actions", "rewards", "terminated", "truncated")
 """Names of the per-step arrays of an `Episode`, in storage order."""
@@ -48,6 +48,9 @@ class Episode:
     unlock_steps: dict[str, int] | None = None
     """Crafter: achievement name -> the step whose action first unlocked it (`deltasim.data.unlocks`); None
     where not recorded (other envs, stores collected before it existed)."""
+    event_steps: dict[str, list[int]] | None = None
+    """Crafter: achievement name -> every step whose action raised its count, in order (the first is its unlock
+    step; `deltasim.data.unlocks`); None where not recorded (stores collected before session 19)."""
 
     @classmethod
     def from_arrays(
@@ -59,6 +62,7 @@ class Episode:
         truncated=None,
         achievements: dict[str, int] | None = None,
         unlock_steps: dict[str, int] | None = None,
+        event_steps: dict[str, list[int]] | None = None,
     ) -> Episode:
         """Build an episode from array-likes, converting to the required dtypes (flags default to False)."""
         frames = np.asarray(frames, dtype=np.uint8)
@@ -73,6 +77,8 @@ class Episode:
             truncated=np.asarray(truncated, dtype=np.bool_),
             achievements={str(k): int(v) for k, v in (achievements or {}).items()},
             unlock_steps=None if unlock_steps is None else {str(k): int(v) for k, v in unlock_steps.items()},
+            event_steps=None if event_steps is None
+            else {str(k): [int(s) for s in v] for k, v in event_steps.items()},
         )
         episode.validate()
         return episode
@@ -114,10 +120,12 @@ class Episode:
             raise ValueError(f"Episode.achievements must be a dict, got {type(self.achievements).__name__}")
         if self.unlock_steps is not None:
             check_unlock_steps(self.unlock_steps, n)
+        if self.event_steps is not None:
+            check_event_steps(self.event_steps, n, self.unlock_steps)
 
     def slice(self, start: int, stop: int) -> Episode:
         """Steps [start, stop) as a new episode sharing memory (achievements are kept only if stop == T,
-        unlock steps only if start == 0)."""
+        unlock and event steps only if start == 0)."""
         n = len(self)
         if not 0 <= start <= stop <= n:
             raise ValueError(f"Episode.slice({start}, {stop}) out of range for an episode of length {n}")
@@ -132,6 +140,8 @@ class Episode:
             achievements=dict(self.achievements) if stop == n else {},
             unlock_steps=None if self.unlock_steps is None or start != 0
             else {k: v for k, v in self.unlock_steps.items() if v < stop},
+            event_steps=None if self.event_steps is None or start != 0
+            else {k: kept for k, v in self.event_steps.items() if (kept := [s for s in v if s < stop])},
         )
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -172,6 +182,7 @@ class EpisodeHeader:
     crc32: int | None = None  # CRC-32 of the data buffer; None in files written before checksums
     data_bytes: int = 0  # size of the data buffer
     unlock_steps: dict[str, int] | None = None  # see Episode.unlock_steps
+    event_steps: dict[str, list[int]] | None = None  # see Episode.event_steps
 
 
 def data_checksum(chunks) -> int:
@@ -226,6 +237,9 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
         unlock_steps = None
         if "unlock_steps" in meta:
             unlock_steps = {str(k): int(v) for k, v in json.loads(meta["unlock_steps"]).items()}
+        event_steps = None
+        if "event_steps" in meta:
+            event_steps = {str(k): [int(s) for s in v] for k, v in json.loads(meta["event_steps"]).items()}
     except (KeyError, ValueError, TypeError, AttributeError) as e:
         raise ValueError(f"bad episode metadata {meta!r} ({type(e).__name__}: {e})") from None
     if version > EPISODE_VERSION:
@@ -258,8 +272,10 @@ def parse_header(read: Callable[[int, int], bytes], size: int) -> EpisodeHeader:
                      for name, (shape, offset) in entries.items())
     if unlock_steps is not None:
         check_unlock_steps(unlock_steps, length)
+    if event_steps is not None:
+        check_event_steps(event_steps, length, unlock_steps)
     return EpisodeHeader(length, 8 + n, entries, episode_id, str(meta.get("split")), complete, achievements,
-                         crc32, data_bytes, unlock_steps)
+                         crc32, data_bytes, unlock_steps, event_steps)
 
 
 def read_header(path) -> EpisodeHeader:

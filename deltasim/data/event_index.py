@@ -32,6 +32,7 @@ class EventIndex:
         self.store, self.split = store, split
         self._seen: set[int] = set()
         self._events = np.zeros((0, 3), dtype=np.int64)  # rows: episode id, step, kind
+        self._occurrences = np.zeros(len(KIND_NAMES), dtype=np.int64)  # every recorded event step per kind
         self.refresh()
 
     def refresh(self) -> None:
@@ -46,8 +47,13 @@ class EventIndex:
                 continue  # still growing: indexed once complete
             self._seen.add(episode_id)
             new += [(episode_id, step, ACHIEVEMENTS.index(name)) for name, step in (info.unlock_steps or {}).items()]
+            repeats = info.event_steps if info.event_steps is not None else {
+                name: [step] for name, step in (info.unlock_steps or {}).items()}
+            for name, steps in repeats.items():
+                self._occurrences[ACHIEVEMENTS.index(name)] += len(steps)
             if length > 0 and bool(self.store.read(episode_id, length - 1, length)["terminated"][0]):
                 new.append((episode_id, length - 1, END_KIND))
+                self._occurrences[END_KIND] += 1
         if new:
             self._events = np.concatenate([self._events, np.asarray(new, dtype=np.int64)])
 
@@ -74,17 +80,19 @@ class EventIndex:
         total = weight.sum()
         return weight / total if total > 0 else weight
 
-    def batch_rate_ratios(self, event_fraction: float, seq_len: int) -> dict[str, float]:
+    def batch_rate_ratios(self, event_fraction: float, seq_len: int, every: bool = False) -> dict[str, float]:
         """Per kind name: how many times as often an event of that kind sits at a position of a batch whose share
         `event_fraction` (F) of segments of `seq_len` (T) steps is centred on draws, as at a uniform position:
         r_k = 1 + F q_k / (T p_k), with q_k the kind's share of the draws and p_k its rate per stored step of the
         split. A head trained on such batches learns odds r_k times too high for a rare kind; subtracting log r_k
-        from its logit undoes that."""
+        from its logit undoes that. `every`: p_k counts every recorded event step of kind k, not only the first
+        unlocks (for an unlock head with `unlock_targets="every"`; repeats near a drawn unlock are not counted as
+        drawn, so r_k is a slight underestimate there)."""
         _, lengths = self.store.episode_lengths(self.split)
         kinds = self._events[:, 2]
         counts = np.bincount(kinds, minlength=len(KIND_NAMES))  # events per kind
         shares = np.bincount(kinds, weights=self.probabilities(), minlength=len(KIND_NAMES))  # q_k
-        rates = counts / float(lengths.sum())  # p_k
+        rates = (np.maximum(self._occurrences, counts) if every else counts) / float(lengths.sum())  # p_k
         return {KIND_NAMES[k]: 1.0 + event_fraction * float(shares[k]) / (seq_len * float(rates[k]))
                 for k in np.flatnonzero(counts)}
 

@@ -15,7 +15,7 @@ from einops import rearrange
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.event_index import EventIndex
 from deltasim.data.store import EpisodeStore, StoreError, check_split
-from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits
+from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits, segment_events
 
 COMPONENTS = ("tokenizer", "world_model", "actor_critic")
 """Components that keep separate sampling counts."""
@@ -39,6 +39,8 @@ class Batch:
     unlocked: torch.Tensor  # (B, T, 22) bool, achievements unlocked before action t (`deltasim.data.unlocks`)
     unlocks: torch.Tensor  # (B, T, 22) bool, achievements first unlocked by action t
     unlocks_known: torch.Tensor  # (B,) bool, False where the episode has no recorded unlock steps
+    events: torch.Tensor  # (B, T, 22) bool, achievements whose count action t raised (first time or not)
+    events_known: torch.Tensor  # (B,) bool, False where the episode has no recorded event steps
 
     def to(self, device: torch.device | str, non_blocking: bool = False) -> Batch:
         """Copy of the batch with every tensor on `device`."""
@@ -183,6 +185,8 @@ class SegmentSampler:
         unlocked = np.zeros((batch_size, seq_len, NUM_ACHIEVEMENTS), dtype=bool)
         unlocks = np.zeros((batch_size, seq_len, NUM_ACHIEVEMENTS), dtype=bool)
         known = np.zeros(batch_size, dtype=bool)
+        events = np.zeros((batch_size, seq_len, NUM_ACHIEVEMENTS), dtype=bool)
+        events_known = np.zeros(batch_size, dtype=bool)
         for b in range(batch_size):
             data = self.store.read(int(episode_ids[b]), int(lo[b]), int(hi[b]))
             k, n = int(lo[b] - start[b]), int(hi[b] - lo[b])
@@ -192,11 +196,14 @@ class SegmentSampler:
             terminated[b, k : k + n] = data["terminated"]
             truncated[b, k : k + n] = data["truncated"]
             mask[b, k : k + n] = True
-            steps = self.store.info(int(episode_ids[b])).unlock_steps
-            if steps is not None:
+            info = self.store.info(int(episode_ids[b]))
+            if info.unlock_steps is not None:
                 known[b] = True
-                before, now = segment_bits(steps, int(lo[b]), n)
+                before, now = segment_bits(info.unlock_steps, int(lo[b]), n)
                 unlocked[b, k : k + n], unlocks[b, k : k + n] = before, now
+            if info.event_steps is not None:
+                events_known[b] = True
+                events[b, k : k + n] = segment_events(info.event_steps, int(lo[b]), n)
         if update_counts:
             np.add.at(self._counts[component], episode_ids, 1)
         return Batch(
@@ -211,6 +218,8 @@ class SegmentSampler:
             unlocked=torch.from_numpy(unlocked),
             unlocks=torch.from_numpy(unlocks),
             unlocks_known=torch.from_numpy(known),
+            events=torch.from_numpy(events),
+            events_known=torch.from_numpy(events_known),
         )
 
     def _event_rows(self, rng, ids, probs, n, batch_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -190,11 +190,15 @@ class EpisodeStore:
         }
         if episode.unlock_steps is not None:
             meta["unlock_steps"] = json.dumps(episode.unlock_steps)
+        if episode.event_steps is not None:
+            meta["event_steps"] = json.dumps(episode.event_steps)
         path = self.path_for(episode_id, split)
         self._maps.drop(episode_id)
         atomic_write(path, encode_episode(episode, meta))
         self._index.add(EpisodeInfo(episode_id, split, len(episode), complete, path, achievements,
-                                    None if episode.unlock_steps is None else dict(episode.unlock_steps)))
+                                    None if episode.unlock_steps is None else dict(episode.unlock_steps),
+                                    None if episode.event_steps is None
+                                    else {k: list(v) for k, v in episode.event_steps.items()}))
         self.generation += 1
         return episode_id
 
@@ -310,8 +314,9 @@ class EpisodeStore:
         """The whole episode in memory; StoreError naming the path if its file is corrupt."""
         info = self.info(episode_id)
         unlock_steps = None if info.unlock_steps is None else dict(info.unlock_steps)
+        event_steps = None if info.event_steps is None else {k: list(v) for k, v in info.event_steps.items()}
         return Episode(**self.read(episode_id, 0, info.length), achievements=dict(info.achievements),
-                       unlock_steps=unlock_steps)
+                       unlock_steps=unlock_steps, event_steps=event_steps)
 
     def num_frames(self, split: str = "train") -> int:
         """Total stored steps of a split."""

@@ -30,6 +30,8 @@ class EpisodeInfo:
     achievements: dict[str, int] = field(default_factory=dict)
     unlock_steps: dict[str, int] | None = None
     """Step of each achievement's first unlock (`Episode.unlock_steps`); None where not recorded."""
+    event_steps: dict[str, list[int]] | None = None
+    """Every step of each achievement's events (`Episode.event_steps`); None where not recorded."""
 
 
 def episode_file_id(name: str) -> int | None:
@@ -150,6 +152,6 @@ class StoreIndex:
         else:
             self.infos[episode_id] = EpisodeInfo(
                 episode_id, split, header.length, header.complete, path, header.achievements,
-                header.unlock_steps,
+                header.unlock_steps, header.event_steps,
             )
             self.corrupt.pop(episode_id, None)

@@ -223,9 +223,11 @@ class WorldModel(nn.Module):
         tokens: torch.Tensor,
         unlocked: torch.Tensor | None = None,
         unlocks: torch.Tensor | None = None,
+        events: torch.Tensor | None = None,
     ) -> WorldModelLosses:
         """Losses on a batch of segments; see `world_model_loss.world_model_losses` (same arguments)."""
-        return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens, unlocked, unlocks)
+        return world_model_losses(self, frames, actions, rewards, terminated, mask, tokens, unlocked, unlocks,
+                                  events)
 
     # ----------------------------------------------------------------- rewards (see reward_readout.py)
     def reward_cross_entropy(self, logits: torch.Tensor, rewards: torch.Tensor) -> torch.Tensor:

@@ -11,7 +11,10 @@ episode ends (1 and 1: the paper's plain means).
 With achievement memory (`num_achievements` > 0) the model also gets `unlocked` (achievements unlocked before
 each action) and learns `unlocks` (those the action unlocks): the unlock term is unlocks_weight * the BCE summed
 over the achievements not yet unlocked (one already unlocked cannot unlock again) and averaged over real
-steps, and the reward head's target becomes r - (number of unlocks), the rest of the reward.
+steps, and the reward head's target becomes r - (number of unlocks), the rest of the reward. With
+`unlock_targets="every"` the head learns `events` instead (what each action did, first time or not; beyond the
+paper), on every achievement at every real step: where an achievement is still locked that is the same target,
+and the repeats (a second drink, a tenth sapling) add examples of what a `do` facing water does.
 """
 
 from __future__ import annotations
@@ -51,12 +54,14 @@ def world_model_losses(
     tokens: torch.Tensor,
     unlocked: torch.Tensor | None = None,
     unlocks: torch.Tensor | None = None,
+    events: torch.Tensor | None = None,
 ) -> WorldModelLosses:
     """Losses on a batch of segments.
 
     frames (B,T,3,64,64) float in [0,1] (None without I-tokens), actions (B,T) int64, rewards (B,T)
     float, terminated (B,T) bool, mask (B,T) bool (True on real frames), tokens (B,T-1,K) int64 from
-    the frozen tokenizer; with achievement memory unlocked and unlocks (B,T,A) bool (both required).
+    the frozen tokenizer; with achievement memory unlocked and unlocks (B,T,A) bool (both required), and
+    events (B,T,A) bool when `config.unlock_targets == "every"`.
     Metrics are detached scalar tensors (no device sync).
     """
     b, t = actions.shape if actions.ndim == 2 else (-1, -1)
@@ -81,6 +86,12 @@ def world_model_losses(
                              f"{tuple(unlocked.shape)} and {tuple(unlocks.shape)}")
         unlocked = unlocked & mask.unsqueeze(-1)  # canonical padding: nothing unlocked on padded steps
         unlocks = unlocks & mask.unsqueeze(-1)
+        if model.config.unlock_targets == "every":
+            if events is None or tuple(events.shape) != shape:
+                raise ValueError(f"world_model_losses: unlock_targets='every' needs events of shape {shape}, got "
+                                 f"{None if events is None else tuple(events.shape)} (a store whose episodes "
+                                 "record event steps)")
+            events = events & mask.unsqueeze(-1)
         rewards = rewards - unlocks.sum(-1).to(rewards.dtype)  # the reward head learns the rest
     frames_in = frames if model.config.use_i_tokens else None
     frames_in, actions_in, tokens_in = canonical_padding(frames_in, actions, tokens, mask)
@@ -113,9 +124,12 @@ def world_model_losses(
     )
     unlock_loss = None
     if memory:
-        open_ = (~unlocked).float() * valid_frames.unsqueeze(-1)  # (B, T, A) achievements still to unlock
-        bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), unlocks.float(), reduction="none")
-        unlock_bce = (bce * open_).sum() / valid_frames.sum().clamp(min=1.0)
+        if c.unlock_targets == "every":
+            target, counted = events, valid_frames.unsqueeze(-1).expand_as(events)  # (B, T, A): every event
+        else:
+            target, counted = unlocks, (~unlocked).float() * valid_frames.unsqueeze(-1)  # still to unlock
+        bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), target.float(), reduction="none")
+        unlock_bce = (bce * counted).sum() / valid_frames.sum().clamp(min=1.0)
         unlock_loss = c.unlocks_weight * unlock_bce
     with torch.no_grad():
         metrics = {

@@ -156,6 +156,14 @@ class WorldModelTrainer(ComponentTrainer):
                     f"{batch.episode_ids[~batch.unlocks_known].tolist()} record no unlock steps: collect the data "
                     "again with this version of deltasim (or train with num_achievements = 0)")
             unlocked, unlocks = batch.unlocked, batch.unlocks
+        events = None
+        if self.module.num_achievements and self.module.config.unlock_targets == "every":
+            if not bool(batch.events_known.all()):
+                raise ValueError(
+                    "this world model's unlock head learns every achievement event (unlock_targets='every') but the "
+                    f"store's episodes {batch.episode_ids[~batch.events_known].tolist()} record no event steps: "
+                    "collect the data again with this version of deltasim (or keep unlock_targets='first')")
+            events = batch.events
         return self.module.compute_loss(
-            frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens, unlocked, unlocks
+            frames, batch.actions, batch.rewards, batch.terminated, batch.mask, tokens, unlocked, unlocks, events
         )

@@ -26,7 +26,7 @@ from deltasim.data.event_index import EventIndex
 from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
-from deltasim.data.unlocks import require_unlock_steps
+from deltasim.data.unlocks import require_event_steps, require_unlock_steps
 from deltasim.data.zombie_fights import ZombieFights
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
@@ -83,6 +83,8 @@ class DynaLoop:
                 print(f"seeded {self.store.root} with {copied} episodes of {opts.init_store}")
         if self.config.world_model.num_achievements:
             require_unlock_steps(self.store, "train")  # the loop's own collection records them
+            if cfg.world_model.unlock_targets == "every":
+                require_event_steps(self.store, "train")
         self.warm = opts.init_from is not None
         """Warm-started: epoch 1 is a regular epoch (agent's policy, per-epoch budgets, counts updated)."""
         self.components = build_components(cfg).to(self.device)

@@ -19,12 +19,13 @@ from deltasim.data.event_index import END_KIND, KIND_NAMES, EventIndex
 
 
 def event_prior_shift(index: EventIndex, event_fraction: float, seq_len: int,
-                      num_achievements: int) -> tuple[tuple[float, ...], float]:
+                      num_achievements: int, every: bool = False) -> tuple[tuple[float, ...], float]:
     """(log r_k per achievement (num_achievements values; () without achievement memory), log r of the end)
-    for batches drawn with `event_fraction` and segments of `seq_len` steps from `index`'s store split."""
+    for batches drawn with `event_fraction` and segments of `seq_len` steps from `index`'s store split; `every`:
+    for an unlock head that learns every event step (`WorldModelConfig.unlock_targets`)."""
     if event_fraction <= 0 or len(index) == 0:
         return (), 0.0
-    ratios = index.batch_rate_ratios(event_fraction, seq_len)
+    ratios = index.batch_rate_ratios(event_fraction, seq_len, every=every)
     logs = [math.log(ratios.get(name, 1.0)) for name in KIND_NAMES]
     unlocks = tuple(logs[:num_achievements]) if num_achievements else ()
     return unlocks, logs[END_KIND]
@@ -41,5 +42,6 @@ def set_event_prior_shift(config: DeltaIrisConfig, index: EventIndex | None) -> 
         raise ValueError(f"event prior: the world model tracks {wm.num_achievements} achievements, the event "
                          f"index {len(KIND_NAMES) - 1}")
     wm.unlock_prior_shift, wm.end_prior_shift = event_prior_shift(
-        index, config.sampler.event_fraction, config.world_model_optim.seq_len, wm.num_achievements
+        index, config.sampler.event_fraction, config.world_model_optim.seq_len, wm.num_achievements,
+        every=wm.unlock_targets == "every",
     )

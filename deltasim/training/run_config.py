@@ -105,6 +105,10 @@ class TrainAgentConfig:
     """Crafter, beyond the paper: the world model tracks the achievements unlocked so far, so the dream pays each
     unlock once per episode (`WorldModelConfig.num_achievements` = 22; with --init-from a checkpoint without it,
     its world model gains a fresh memory)."""
+    unlock_targets: Literal["first", "every"] | None = None
+    """With achievement memory: what the unlock head learns, each first unlock (`first`) or every step an
+    achievement's count rose (`every`, beyond the paper; `WorldModelConfig.unlock_targets`); default: the
+    preset's or the --init-from checkpoint's (`first`)."""
     agent_unlocked_input: bool = False
     """Beyond the paper: the native agent also reads the achievements its episode has unlocked so far
     (`ActorCriticConfig.unlocked_input`), which needs a world model with achievement memory (--achievement-memory
@@ -248,6 +252,11 @@ def resolve_run(
         if options.env != "crafter":
             raise ValueError(f"--achievement-memory is for Crafter, not {options.env!r}")
         config.world_model.num_achievements = NUM_ACHIEVEMENTS
+    if options.unlock_targets is not None:
+        if config.world_model.num_achievements == 0:
+            raise ValueError("--unlock-targets is for a world model with achievement memory (--achievement-memory, "
+                             "or an --init-from checkpoint with one)")
+        config.world_model.unlock_targets = options.unlock_targets
     if options.agent_unlocked_input:
         if options.agent != "native" or config.world_model.num_achievements == 0:
             raise ValueError("--agent-unlocked-input is for the native agent with a world model that has achievement "

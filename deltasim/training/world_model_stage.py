@@ -22,7 +22,7 @@ from deltasim.data.atomic_files import atomic_write
 from deltasim.data.event_index import EventIndex
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
-from deltasim.data.unlocks import require_unlock_steps
+from deltasim.data.unlocks import require_event_steps, require_unlock_steps
 from deltasim.dream.starts import StartContexts, make_start_bank
 from deltasim.eval.rollout_fidelity import (
     RealSegments,
@@ -65,6 +65,8 @@ class WorldModelStage:
         if self.config.world_model.num_achievements:
             for split in ("train", "test"):  # the held-out losses read the test split's unlocks too
                 require_unlock_steps(self.store, split)
+                if self.config.world_model.unlock_targets == "every":
+                    require_event_steps(self.store, split)
         events = EventIndex(self.store) if self.config.sampler.event_fraction > 0 else None
         set_event_prior_shift(self.config, events)  # the readout undoes event-balanced batches' prior
         torch.manual_seed(stage.seed)

@@ -39,6 +39,10 @@ class WorldModelStageConfig:
     """Crafter, beyond the paper: the world model is told the achievements unlocked so far and predicts which ones
     each action unlocks, so its dream pays each unlock once per episode (`WorldModelConfig.num_achievements`);
     needs a store whose episodes record unlock steps."""
+    unlock_targets: Literal["first", "every"] = "first"
+    """With --achievement-memory: what the unlock head learns, each first unlock (`first`, default) or every step
+    an achievement's count rose (`every`, beyond the paper; needs a store that records event steps;
+    `WorldModelConfig.unlock_targets`)."""
     event_fraction: float | None = None
     """Beyond the paper: share of each world-model batch centred on a recorded achievement unlock or episode end,
     rare kinds drawn more often (`SamplerConfig.event_fraction`; default: the preset's, 0)."""
@@ -108,4 +112,7 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         if env_id != "crafter":
             raise ValueError(f"--achievement-memory is for Crafter stores, this one is {env_id!r}")
         config.world_model.num_achievements = NUM_ACHIEVEMENTS
+    elif stage.unlock_targets != "first":
+        raise ValueError("--unlock-targets is for a world model with achievement memory (--achievement-memory)")
+    config.world_model.unlock_targets = stage.unlock_targets
     return config
