@@ -90,6 +90,18 @@ class TokenizerConfig:
     """Weight of the L2 reconstruction loss."""
     max_pixel_weight: float = 0.01
     """Weight of the worst-pixel squared error."""
+    focus_weight: float = 1.0
+    """Beyond the paper: weight of the L1 and L2 reconstruction error inside `focus_box` relative to the rest of
+    the frame (the weight map is scaled to mean 1, so the loss keeps its size); 1 is the paper's uniform loss.
+    In Crafter the box is the player and the tiles it can face, what `do` acts on: a tree or water there decides
+    an unlock, yet it is 11% of the pixels."""
+    focus_box: tuple[int, int, int, int] = (14, 35, 21, 42)
+    """(top, bottom, left, right) pixel bounds of the focus region; default Crafter's 3x3 tiles (7 px each)
+    around the player, drawn at tile (4, 3) of the 9x7 local view."""
+    frozen_encoder: bool = False
+    """Training only: the encoder, its action plane and the quantizer (codebook, projection in, statistics) stay
+    as they are and only the decoder side learns (previous-frame CNN, action embedding, token projection out,
+    decoder), so every transition keeps its tokens and a world model trained on them stays valid."""
 
 
 @dataclass

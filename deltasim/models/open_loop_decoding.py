@@ -30,7 +30,7 @@ def open_loop_reconstruct(tokenizer, frames: Tensor, actions: Tensor, mask: Tens
         raise ValueError(f"open_loop_reconstruct: fraction must be in [0, 1], got {fraction}")
     b, t = frames.shape[:2]
     valid = mask[:, :-1] & mask[:, 1:]  # (B, T-1)
-    enc = tokenizer.encode(frames[:, :-1][valid], actions[:, :-1][valid], frames[:, 1:][valid])
+    enc = tokenizer.training_encode(frames[:, :-1][valid], actions[:, :-1][valid], frames[:, 1:][valid])
     q = enc.q.new_zeros(b, t - 1, *enc.q.shape[1:])  # (B, T-1, K, D)
     q[valid] = enc.q
     recon = frames.new_zeros(b, t - 1, *frames.shape[2:], dtype=torch.float32)  # (B, T-1, 3, 64, 64)

@@ -22,6 +22,7 @@ from deltasim.models.conv import FrameDecoder, FrameEncoder
 from deltasim.models.init import init_weights
 from deltasim.models.open_loop_decoding import open_loop_reconstruct
 from deltasim.models.quantizer import Quantizer
+from deltasim.models.reconstruction_loss import reconstruction_terms
 from deltasim.models.skip_decoder import SkipFrameDecoder
 
 FRAME_SIZE = 64
@@ -154,6 +155,24 @@ class BaseTokenizer(nn.Module):
         ids = self.encode(prev, rearrange(actions, "b t -> (b t)"), nxt).ids  # (B*T, K)
         return rearrange(ids, "(b t) k -> b t k", b=b)
 
+    def training_encode(self, prev: Tensor, action: Tensor, next: Tensor) -> TokenizerEncoding:
+        """`encode` for the training losses; with `config.frozen_encoder` the encoder side runs without gradient
+        in evaluation mode (no codebook update) and the decoder gets `embed_tokens(ids)`, so only the decoder
+        side learns."""
+        if not self.config.frozen_encoder:
+            return self.encode(prev, action, next)
+        modes = [(m, m.training) for m in (self.encoder, self.quantizer)]  # what decides the tokens
+        try:
+            for module, _ in modes:
+                module.eval()
+            with torch.no_grad():
+                enc = self.encode(prev, action, next)
+        finally:
+            for module, mode in modes:
+                module.train(mode)
+        zero = enc.commitment_loss.new_zeros(())
+        return TokenizerEncoding(enc.ids, self.embed_tokens(enc.ids), enc.z, zero, enc.metrics)
+
     def training_samples(
         self, frames: Tensor, actions: Tensor, mask: Tensor
     ) -> tuple[Tensor, Tensor, Tensor]:
@@ -180,13 +199,12 @@ class BaseTokenizer(nn.Module):
             enc, recon, target = open_loop_reconstruct(self, frames, actions, mask, self.config.open_loop_fraction)
         else:
             prev, action, target = self.training_samples(frames, actions, mask)  # (M, ...)
-            enc = self.encode(prev, action, target)
+            enc = self.training_encode(prev, action, target)
             recon = self.decode(prev, action, enc.q)  # (M, 3, 64, 64), unclamped
-        delta = (target - recon.float()).flatten(1)  # (M, 3*64*64) fp32
-        sq = delta.pow(2)
-        l1_error, mse, worst = delta.abs().mean(), sq.mean(), sq.max(dim=1).values.mean()
+        terms = reconstruction_terms(target, recon, self.config)  # fp32; L1 / L2 focus-weighted if configured
+        l1_error, mse, worst = terms.l1_error, terms.mse, terms.worst_pixel
         cfg = self.config
-        l1, l2, max_pixel = cfg.l1_weight * l1_error, cfg.l2_weight * mse, cfg.max_pixel_weight * worst
+        l1, l2, max_pixel = cfg.l1_weight * terms.l1_loss, cfg.l2_weight * terms.l2_loss, cfg.max_pixel_weight * worst
         total = l1 + l2 + max_pixel + enc.commitment_loss
         logged = torch.stack([mse, l1_error, worst, enc.commitment_loss / max(cfg.commitment_weight, 1e-12)])
         mse_v, l1_v, worst_v, commit_v = logged.detach().float().tolist()

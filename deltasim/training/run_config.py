@@ -226,6 +226,7 @@ def resolve_run(
         config = load_checkpoint(options.init_from).config
         if config.env_id != options.env:
             raise ValueError(f"--init-from {options.init_from}: a {config.env_id!r} checkpoint, not {options.env!r}")
+        config.tokenizer.frozen_encoder = False  # a world-model stage's fine-tuning option: the loop trains it all
     if options.init_store is not None and not (options.init_store / store_marker.MARKER).is_file():
         raise ValueError(f"--init-store {options.init_store}: not an episode store (no {store_marker.MARKER})")
     if config is None:

@@ -33,6 +33,15 @@ class WorldModelStageConfig:
     """`iris` trains the IRIS-style ablation tokenizer (each frame alone)."""
     iris_tokens: int = 16
     """Tokens per frame of the IRIS ablation (16 or 64)."""
+    tokenizer_focus_weight: float | None = None
+    """Beyond the paper: weight of the tokenizer's reconstruction error on the player and the tiles it faces
+    (`TokenizerConfig.focus_weight`; default: the preset's, 1)."""
+    tokenizer_lr: float | None = None
+    """Peak learning rate of the tokenizer updates (default: the preset's; a fine-tune of a trained tokenizer may
+    want less)."""
+    freeze_encoder: bool = False
+    """Tokenizer updates change only its decoder side (`TokenizerConfig.frozen_encoder`): with `--init-from` a
+    checkpoint, every transition keeps its tokens, so the checkpoint's world model stays valid."""
     use_i_tokens: bool = True
     """False: the world-model ablation without I-tokens."""
     achievement_memory: bool = False
@@ -87,6 +96,13 @@ class WorldModelStageConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(self, name)}")
         if self.event_fraction is not None and not 0.0 <= self.event_fraction <= 1.0:
             raise ValueError(f"--event-fraction must be in [0, 1], got {self.event_fraction}")
+        if self.tokenizer_lr is not None and not self.tokenizer_lr > 0:
+            raise ValueError(f"--tokenizer-lr must be > 0, got {self.tokenizer_lr}")
+        if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
+            raise ValueError(f"--tokenizer-focus-weight must be > 0, got {self.tokenizer_focus_weight}")
+        if self.freeze_encoder and (self.init_from is None or "tokenizer" not in self.init_components):
+            raise ValueError("--freeze-encoder keeps a trained encoder: it needs --init-from a checkpoint whose "
+                             "tokenizer is loaded (--init-components tokenizer ...)")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"--threads must be >= 1, got {self.threads}")
 
@@ -106,6 +122,11 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     if stage.tokenizer_kind == "iris":
         config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
     config.world_model.use_i_tokens = stage.use_i_tokens
+    if stage.tokenizer_focus_weight is not None:
+        config.tokenizer.focus_weight = stage.tokenizer_focus_weight
+    config.tokenizer.frozen_encoder = stage.freeze_encoder
+    if stage.tokenizer_lr is not None:
+        config.tokenizer_optim.lr = stage.tokenizer_lr
     if stage.event_fraction is not None:
         config.sampler.event_fraction = stage.event_fraction
     if stage.achievement_memory:

@@ -1,0 +1,51 @@
+"""The tokenizer's reconstruction terms (facts sheet 2.4), with an optional focus region (beyond the paper).
+
+The paper's loss is a uniform mean over pixels: L1 + L2 + a worst-pixel term. With `TokenizerConfig.focus_weight`
+w != 1 the L1 and L2 terms weight the pixels of `focus_box` w times the others, the weight map scaled to mean 1
+so the loss keeps its size. In Crafter the default box is the player and the tiles it can face: whether a tree
+or water lies there decides an unlock, and it is 11% of the frame. Reported errors stay unweighted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from deltasim.config import TokenizerConfig
+
+
+def focus_map(config: TokenizerConfig, device: torch.device | str, size: int = 64) -> Tensor | None:
+    """(1, 1, size, size) per-pixel weights of `config.focus_weight` inside `config.focus_box`, mean 1; None for
+    the uniform loss (weight 1)."""
+    if config.focus_weight == 1.0:
+        return None
+    top, bottom, left, right = config.focus_box
+    weights = torch.ones(1, 1, size, size, device=device)
+    weights[..., top:bottom, left:right] = config.focus_weight
+    return weights / weights.mean()
+
+
+@dataclass
+class ReconstructionTerms:
+    """Unweighted errors (for logging) and the L1 / L2 terms the loss uses (focus-weighted, before the config's
+    l1_weight / l2_weight)."""
+
+    l1_error: Tensor
+    mse: Tensor
+    worst_pixel: Tensor
+    l1_loss: Tensor
+    l2_loss: Tensor
+
+
+def reconstruction_terms(target: Tensor, recon: Tensor, config: TokenizerConfig) -> ReconstructionTerms:
+    """Terms for target, recon (M, 3, 64, 64) (recon may be low precision; computed in fp32)."""
+    delta = target - recon.float()  # (M, 3, 64, 64)
+    sq = delta.pow(2)
+    l1_error, mse = delta.abs().mean(), sq.mean()
+    worst = sq.flatten(1).max(dim=1).values.mean()
+    weights = focus_map(config, delta.device, delta.shape[-1])
+    if weights is None:
+        return ReconstructionTerms(l1_error, mse, worst, l1_error, mse)
+    return ReconstructionTerms(l1_error, mse, worst, (delta.abs() * weights).mean(), (sq * weights).mean())
