@@ -18,7 +18,10 @@ probabilities summed over the achievements not yet unlocked. `pay_at_unlocks` / 
 pay summed over the steps with a real unlock (r > 0.5) and, positive part, over all others (the game pays
 `real_pay_elsewhere` there: health gains). `unlocks_by_achievement` (with achievement memory): per achievement,
 the unlock head's calibrated probability at the steps whose action really unlocked it (mean, and the share above
-0.5) and its probability summed over all steps (against the real count).
+0.5) and its probability summed over all steps (against the real count). `repeats_by_achievement` (stores
+that record every event step, collected since session 19): the same probability, read without the mask of the
+unlocked set, at the steps that did it again after the unlock (a second drink): does the head know what the action
+does there? A head with `unlock_targets="first"` never trains on those steps.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from einops import rearrange
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
-from deltasim.data.unlocks import segment_bits
+from deltasim.data.unlocks import segment_bits, segment_events
 from deltasim.envs.crafter import ACHIEVEMENTS
 from deltasim.models.build import build_components
 from deltasim.models.reward_readout import calibrated_end_logits, calibrated_unlock_logits
@@ -81,6 +84,11 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
                 pay = pay + p_unlock.sum(-1)
                 out.setdefault("p_unlock", []).append(p_unlock[0, scored].numpy())  # (n, A)
                 out.setdefault("unlocks", []).append(bits[1][scored])
+                event_steps = store.info(episode).event_steps
+                if event_steps is not None:
+                    p_event = torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks))
+                    out.setdefault("p_event", []).append(p_event[0, scored].numpy())  # (n, A), unmasked
+                    out.setdefault("repeats", []).append((segment_events(event_steps, lo, n) & bits[0])[scored])
             out["pred_reward"].append(pay[0, scored].numpy())
             ends = calibrated_end_logits(wm.config, heads.logits_ends).softmax(-1)[0, :, 1]
             out["pred_end"].append(ends[scored].numpy())
@@ -123,6 +131,12 @@ def figures(o: dict[str, np.ndarray]) -> dict[str, float]:
                    "recall_p_over_half": round(float((p[real[:, i], i] > 0.5).mean()), 3),
                    "p_summed_over_all_steps": round(float(p[:, i].sum()), 1)}
             for i, name in enumerate(ACHIEVEMENTS) if real[:, i].any()}
+    if "p_event" in o and len(o["p_event"]) == len(r):  # every test episode records its event steps
+        p, again = o["p_event"], o["repeats"]
+        res["repeats_by_achievement"] = {
+            name: {"repeats": int(again[:, i].sum()), "mean_p_at_repeat": round(float(p[again[:, i], i].mean()), 3),
+                   "recall_p_over_half": round(float((p[again[:, i], i] > 0.5).mean()), 3)}
+            for i, name in enumerate(ACHIEVEMENTS) if again[:, i].any()}
     return res
 
 
