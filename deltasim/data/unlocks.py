@@ -94,26 +94,28 @@ def segment_events(event_steps: dict[str, list[int]], start: int, length: int) -
     return events
 
 
-def require_unlock_steps(store, split: str = "train") -> None:
-    """ValueError unless every episode of `split` in `store` (an `EpisodeStore`) records its unlock steps."""
+def _require_recorded(store, split: str, field: str, what: str, remedy: str) -> None:
+    """ValueError unless every episode of `split` in `store` has `EpisodeInfo.<field>` recorded (not None)."""
     ids, _ = store.episode_lengths(split)
-    missing = [int(i) for i in ids if store.info(int(i)).unlock_steps is None]
+    missing = [int(i) for i in ids if getattr(store.info(int(i)), field) is None]
     if missing:
         raise ValueError(
-            f"{store.root}: {len(missing)} of {len(ids)} {split!r} episodes (e.g. {missing[:3]}) record no unlock "
-            "steps, which a world model with achievement memory learns from; collect them again with this version "
-            "of deltasim (`python -m deltasim collect`), or train without --achievement-memory")
+            f"{store.root}: {len(missing)} of {len(ids)} {split!r} episodes (e.g. {missing[:3]}) record no {what}; "
+            f"collect them again with this version of deltasim{remedy}")
+
+
+def require_unlock_steps(store, split: str = "train") -> None:
+    """ValueError unless every episode of `split` in `store` (an `EpisodeStore`) records its unlock steps."""
+    _require_recorded(store, split, "unlock_steps",
+                      "unlock steps, which a world model with achievement memory learns from",
+                      " (`python -m deltasim collect`), or train without --achievement-memory")
 
 
 def require_event_steps(store, split: str = "train") -> None:
     """ValueError unless every episode of `split` in `store` records every step of its achievement events."""
-    ids, _ = store.episode_lengths(split)
-    missing = [int(i) for i in ids if store.info(int(i)).event_steps is None]
-    if missing:
-        raise ValueError(
-            f"{store.root}: {len(missing)} of {len(ids)} {split!r} episodes (e.g. {missing[:3]}) record no event "
-            "steps (every step an achievement's count rose), which an unlock head with unlock_targets='every' "
-            "learns from; collect them again with this version of deltasim, or keep unlock_targets='first'")
+    _require_recorded(store, split, "event_steps",
+                      "event steps (every step an achievement's count rose), which an unlock head with "
+                      "unlock_targets='every' learns from", ", or keep unlock_targets='first'")
 
 
 def health_changes(rewards: np.ndarray, unlock_steps: dict[str, int]) -> np.ndarray:
