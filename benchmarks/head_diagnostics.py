@@ -46,6 +46,16 @@ RESULTS = Path(__file__).parent / "results"
 WINDOW = 20
 
 
+def test_episodes(store: EpisodeStore, cache: TokenCache):
+    """Every test-split episode whole: (id, length L, its stored arrays, true tokens (L-1, K) from `cache`,
+    frames (L, 3, 64, 64) float in [0, 1], actions (L-1,) int64)."""
+    for episode in store.ids("test"):
+        length = store.info(episode).length
+        data = store.read(episode, 0, length)
+        frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0
+        yield episode, length, data, cache.episode_tokens(episode), frames, torch.from_numpy(data["actions"]).long()
+
+
 @torch.no_grad()
 def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.ndarray]:
     """Per held-out step: real reward and end, the heads' mean reward and P(end) with `inputs` frames."""
@@ -53,12 +63,7 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
     cache = TokenCache(tokenizer, store, "cpu")
     out: dict[str, list] = {"reward": [], "end": [], "pred_reward": [], "pred_end": []}
     memory = wm.num_achievements > 0
-    for episode in store.ids("test"):
-        length = store.info(episode).length
-        data = store.read(episode, 0, length)
-        tokens = cache.episode_tokens(episode)  # (L-1, K)
-        frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0
-        actions = torch.from_numpy(data["actions"]).long()
+    for episode, length, data, tokens, frames, actions in test_episodes(store, cache):
         for lo in range(0, length, WINDOW // 2):  # window [lo, lo + 20) scores [lo + 10, lo + 20); the first all
             hi = min(length, lo + WINDOW)
             n = hi - lo

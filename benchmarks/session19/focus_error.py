@@ -15,17 +15,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 import torch
-from einops import rearrange
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.config import TokenizerConfig
 from deltasim.data.store import EpisodeStore
 from deltasim.models.build import build_components
 from deltasim.training.token_cache import TokenCache
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from head_diagnostics import test_episodes  # noqa: E402
 
 RESULTS = Path(__file__).parents[1] / "results"
 
@@ -44,12 +47,7 @@ def chain_errors(tokenizers: list, store: EpisodeStore, chain: int, box) -> dict
     """Per predictor: (chains, chain, 2) errors; `copy` repeats the chain's first frame."""
     cache = TokenCache(tokenizers[0], store, "cpu")
     out: dict[str, list] = {"copy": [], **{str(i): [] for i in range(len(tokenizers))}}
-    for episode in store.ids("test"):
-        length = store.info(episode).length
-        data = store.read(episode, 0, length)
-        tokens = cache.episode_tokens(episode)  # (L-1, K)
-        frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0
-        actions = torch.from_numpy(data["actions"]).long()
+    for _, length, _, tokens, frames, actions in test_episodes(store, cache):
         starts = list(range(0, length - chain - 1, chain))
         if not starts:
             continue
