@@ -121,6 +121,12 @@ def test_real_segments_from_a_store_and_a_real_tiny_dream(crafter_store, tiny_ck
         rollout_fidelity(components.tokenizer, components.world_model, segments, mean, horizons=(1, 6))
 
 
+def test_mean_frame_of_an_empty_split_says_so(tmp_path) -> None:
+    store = EpisodeStore.create(tmp_path / "empty", env_id="crafter")
+    with pytest.raises(ValueError, match="no 'train' episodes"):
+        mean_frame(store, "train")
+
+
 @torch.no_grad()
 def test_true_token_rollout_is_the_tokenizer_chained_on_its_own_frames(crafter_store, tiny_ckpt) -> None:
     """Step 1 is the plain reconstruction from the real last context frame; step 2 decodes from step 1's output."""

@@ -116,6 +116,9 @@ def mean_frame(store: EpisodeStore, split: str = "train", num: int = 2000, seed:
     """(64, 64, 3) float mean in [0, 1] of `num` frames drawn uniformly from `split`."""
     rng = np.random.default_rng(seed)
     ids, lengths = store.episode_lengths(split)
+    if len(ids) == 0:
+        raise ValueError(f"{store.root}: no {split!r} episodes to take the mean frame baseline from "
+                         f"(collect some with `python -m deltasim collect --split {split}`)")
     picks = rng.choice(len(ids), size=num, p=lengths / lengths.sum())
     total = torch.zeros(64, 64, 3, dtype=torch.float64)
     for e in picks:
