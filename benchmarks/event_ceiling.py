@@ -178,19 +178,26 @@ def unlock_recall(imagined: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str,
     return out
 
 
+def state_counts(events: dict, groups: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per kind (positive, negative, termination): real events and hits summed over each state's rows
+    (`groups`: each row's state), two (states,) float arrays in the order of `np.unique(groups)`."""
+    kinds = {name: (events[name][0].sum(axis=1), events[name][1].sum(axis=1)) for name in ("positive", "negative")}
+    real_any, _, hit = events["termination"]
+    kinds["termination"] = (real_any, hit)
+    states, row_state = np.unique(groups, return_inverse=True)
+    return {name: (np.bincount(row_state, real.astype(float), len(states)),
+                   np.bincount(row_state, hits.astype(float), len(states))) for name, (real, hits) in kinds.items()}
+
+
 def recall_intervals(events: dict, groups: np.ndarray, seed: int, rounds: int = 1000) -> dict[str, list[float]]:
     """95% bootstrap intervals over states (`groups`: each row's state) of the three recalls, from `event_hits`."""
-    kinds = {f"{name}_recall": (events[name][0].sum(axis=1), events[name][1].sum(axis=1))
-             for name in ("positive", "negative")}
-    real_any, _, hit = events["termination"]
-    kinds["termination_recall"] = (real_any.astype(int), hit)
-    states = np.unique(groups)
+    counts = state_counts(events, groups)
+    states = len(counts["positive"][0])
     rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(states), size=(rounds, len(states)))
+    picks = rng.integers(0, states, size=(rounds, states))
     out = {}
-    for name, (real_n, hits) in kinds.items():
-        per_real = np.array([real_n[groups == g].sum() for g in states], float)
-        per_hit = np.array([hits[groups == g].sum() for g in states], float)
+    for kind, (per_real, per_hit) in counts.items():
+        name = f"{kind}_recall"
         den = per_real[picks].sum(axis=1)
         boot = np.where(den > 0, per_hit[picks].sum(axis=1) / np.maximum(den, 1), np.nan)
         out[name] = [round(float(q), 3) for q in np.nanpercentile(boot, [2.5, 97.5])] if den.any() else None

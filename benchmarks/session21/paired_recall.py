@@ -18,21 +18,14 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from event_ceiling import event_hits  # noqa: E402
+from event_ceiling import event_hits, state_counts  # noqa: E402
 
 
-def per_state(path: Path) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """States, and per event kind (real events, hits) summed per state, from one predictor's arrays."""
+def per_state(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per event kind, (real events, hits) summed per state, from one predictor's arrays."""
     data = np.load(path)
     ref = {k[4:]: data[k] for k in data.files if k.startswith("ref_")}
-    events, groups = event_hits(data["rewards"], data["ends"], ref), data["groups"]
-    states = np.unique(groups)
-    kinds = {name: (events[name][0].sum(axis=1), events[name][1].sum(axis=1)) for name in ("positive", "negative")}
-    real_any, _, hit = events["termination"]
-    kinds["termination"] = (real_any.astype(int), hit.astype(int))
-    sums = {name: (np.bincount(groups, real, len(states)), np.bincount(groups, hits, len(states)))
-            for name, (real, hits) in kinds.items()}
-    return states, sums
+    return state_counts(event_hits(data["rewards"], data["ends"], ref), data["groups"])
 
 
 def paired_difference(base: dict, other: dict, rounds: int = 1000, seed: int = 0) -> dict[str, dict]:
@@ -60,11 +53,11 @@ def main() -> None:
     parser.add_argument("--base", default="dream")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    states, base = per_state(args.arrays / f"{args.base}.npz")
-    result = {"base": args.base, "states": len(states), "against": {}}
+    base = per_state(args.arrays / f"{args.base}.npz")
+    result = {"base": args.base, "states": len(base["positive"][0]), "against": {}}
     for path in sorted(args.arrays.glob("dream*.npz")):
         if path.stem != args.base:
-            result["against"][path.stem] = paired_difference(base, per_state(path)[1])
+            result["against"][path.stem] = paired_difference(base, per_state(path))
             print(path.stem, json.dumps(result["against"][path.stem]))
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=1))
