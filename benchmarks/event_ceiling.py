@@ -47,7 +47,8 @@ from option_pay import OptionActor, Snapshot, play_to_snapshots, snapshot_contex
 from deltasim.checkpoint import load_checkpoint
 from deltasim.dream.registration import make_dream_vector_env
 from deltasim.envs.crafter import ACHIEVEMENTS
-from deltasim.eval.rollout_fidelity import REWARD_EVENT, reward_detection, termination_detection
+from deltasim.eval.event_recall import event_hits, recall_by_step, recall_intervals
+from deltasim.eval.rollout_fidelity import reward_detection, termination_detection
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -132,34 +133,6 @@ def scores(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.n
     return {**{k: r[k] for k in keep}, **{f"termination_{k}": v for k, v in e.items()}}
 
 
-def event_hits(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict:
-    """The events behind the recalls, as `rollout_fidelity` counts them: per sign, (S, H) real reward events and
-    hits (same step, same sign); deaths: (S,) whether the row's reference dies, at which step, and whether the
-    predictor's first end is within one step of it."""
-    valid, out = ref["valid"], {}
-    for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
-        out[name] = (real, real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT))
-    h = valid.shape[1]
-    real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
-    real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
-    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
-    out["termination"] = (real_any, real_at, real_any & dream_any & (abs(real_at - dream_at) <= 1))
-    return out
-
-
-def recall_by_step(events: dict) -> dict:
-    """Per future step h = 1..H, from `event_hits`: real events and hits of positive and negative rewards and
-    deaths (a death counted at the real death's step)."""
-    out = {name: {"real": real.sum(axis=0).tolist(), "hits": hit.sum(axis=0).tolist()}
-           for name, (real, hit) in ((k, events[k]) for k in ("positive", "negative"))}
-    real_any, real_at, hit = events["termination"]
-    h = events["positive"][0].shape[1]
-    out["termination"] = {"real": np.bincount(real_at[real_any], minlength=h).tolist(),
-                          "hits": np.bincount(real_at[hit], minlength=h).tolist()}
-    return out
-
-
 def unlock_recall(imagined: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     """Per achievement with real unlocks: real unlocks (all steps, and at h = 1), the share unlocked at the same
     step by the predictor (all steps; h = 1, whose dream context is all real), and the predictor's own unlocks
@@ -175,32 +148,6 @@ def unlock_recall(imagined: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str,
         out[name] = {"real": n, "recall": round(float(hits[..., i].sum()) / n, 3), "real_h1": n1,
                      "recall_h1": round(float(hits[:, 0, i].sum()) / n1, 3) if n1 else None,
                      "predicted": int(mine[..., i].sum())}
-    return out
-
-
-def state_counts(events: dict, groups: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per kind (positive, negative, termination): real events and hits summed over each state's rows
-    (`groups`: each row's state), two (states,) float arrays in the order of `np.unique(groups)`."""
-    kinds = {name: (events[name][0].sum(axis=1), events[name][1].sum(axis=1)) for name in ("positive", "negative")}
-    real_any, _, hit = events["termination"]
-    kinds["termination"] = (real_any, hit)
-    states, row_state = np.unique(groups, return_inverse=True)
-    return {name: (np.bincount(row_state, real.astype(float), len(states)),
-                   np.bincount(row_state, hits.astype(float), len(states))) for name, (real, hits) in kinds.items()}
-
-
-def recall_intervals(events: dict, groups: np.ndarray, seed: int, rounds: int = 1000) -> dict[str, list[float]]:
-    """95% bootstrap intervals over states (`groups`: each row's state) of the three recalls, from `event_hits`."""
-    counts = state_counts(events, groups)
-    states = len(counts["positive"][0])
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, states, size=(rounds, states))
-    out = {}
-    for kind, (per_real, per_hit) in counts.items():
-        name = f"{kind}_recall"
-        den = per_real[picks].sum(axis=1)
-        boot = np.where(den > 0, per_hit[picks].sum(axis=1) / np.maximum(den, 1), np.nan)
-        out[name] = [round(float(q), 3) for q in np.nanpercentile(boot, [2.5, 97.5])] if den.any() else None
     return out
 
 
