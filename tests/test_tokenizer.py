@@ -11,7 +11,8 @@ import torch
 
 from deltasim.config import TokenizerConfig, make_config
 from deltasim.models.iris_tokenizer import IrisTokenizer
-from deltasim.models.tokenizer import DeltaTokenizer, TokenizerLosses, make_tokenizer, patchify, unpatchify
+from deltasim.models.token_grid import patchify, unpatchify
+from deltasim.models.tokenizer import DeltaTokenizer, TokenizerLosses, make_tokenizer
 
 
 def tiny_config(**overrides) -> TokenizerConfig:

@@ -13,16 +13,8 @@ from torch import Tensor
 from deltasim.config import TokenizerConfig
 from deltasim.models.conv import FrameDecoder, FrameEncoder
 from deltasim.models.init import init_weights
-from deltasim.models.tokenizer import (
-    BaseTokenizer,
-    TokenizerEncoding,
-    check_frames,
-    latent_size,
-    patchify,
-    quantize_pixels,
-    token_grid,
-    unpatchify,
-)
+from deltasim.models.token_grid import latent_size, patchify, token_grid, unpatchify
+from deltasim.models.tokenizer import BaseTokenizer, TokenizerEncoding, check_frames, quantize_pixels
 
 
 class IrisTokenizer(BaseTokenizer):

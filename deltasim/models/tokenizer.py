@@ -10,23 +10,20 @@ quantizer, token embedding, burn-in and the reconstruction losses.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import torch
 from einops import rearrange
 from torch import Tensor, nn
 
-from deltasim.config import ConvNetConfig, TokenizerConfig
+from deltasim.config import TokenizerConfig
 from deltasim.models.conv import FrameDecoder, FrameEncoder
 from deltasim.models.init import init_weights
 from deltasim.models.open_loop_decoding import open_loop_reconstruct
 from deltasim.models.quantizer import Quantizer
 from deltasim.models.reconstruction_loss import reconstruction_terms
 from deltasim.models.skip_decoder import SkipFrameDecoder
-
-FRAME_SIZE = 64
-"""Observations are (3, 64, 64) frames with values in [0, 1]."""
+from deltasim.models.token_grid import FRAME_SIZE, latent_size, patchify, token_grid, unpatchify
 
 
 @dataclass
@@ -57,35 +54,6 @@ class TokenizerLosses:
     metrics: dict[str, float] = field(default_factory=dict)
     """Unweighted: `mse`, `l1_error`, `max_pixel_error`, `commitment`, `codebook_entropy`,
     `codewords_revived`, `num_samples`."""
-
-
-def latent_size(config: ConvNetConfig) -> int:
-    """Side of the encoder's latent map for a 64x64 frame (8 with the default three downsamples)."""
-    return FRAME_SIZE // 2 ** sum(config.downsample)
-
-
-def token_grid(tokens_per_frame: int, latent_hw: int) -> int:
-    """Side g of the g x g token grid; K must be a perfect square whose root divides the latent side."""
-    grid = math.isqrt(tokens_per_frame)
-    if tokens_per_frame < 1 or grid * grid != tokens_per_frame or latent_hw % grid:
-        raise ValueError(
-            f"tokens_per_frame={tokens_per_frame} must be a perfect square g*g with g dividing the "
-            f"{latent_hw}x{latent_hw} latent map (e.g. 1, 4, 16, 64 for 8x8)"
-        )
-    return grid
-
-
-def patchify(latent: Tensor, grid: int) -> Tensor:
-    """(N, C, H, W) -> (N, g*g, ph*pw*C) tokens, row-major over the grid, pixel-major then channel."""
-    return rearrange(latent, "n c (gh ph) (gw pw) -> n (gh gw) (ph pw c)", gh=grid, gw=grid)
-
-
-def unpatchify(tokens: Tensor, grid: int, channels: int) -> Tensor:
-    """Inverse of `patchify`: (N, g*g, ph*pw*C) -> (N, C, H, W)."""
-    patch = math.isqrt(tokens.shape[-1] // channels)
-    return rearrange(
-        tokens, "n (gh gw) (ph pw c) -> n c (gh ph) (gw pw)", gh=grid, gw=grid, ph=patch, pw=patch, c=channels
-    )
 
 
 def quantize_pixels(frames: Tensor) -> Tensor:
