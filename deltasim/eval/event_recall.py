@@ -1,7 +1,7 @@
 """Reward and death recall per state, with bootstrap intervals: how often a predictor finds the real events.
 
 A predictor (a dream, or the game replayed with fresh random draws) is run from S rows of real states under the
-rows' reference actions for H steps, and scored against the reference future the way `rollout_fidelity` scores
+rows' reference actions for H steps, and scored against the reference future as `rollout_fidelity` scores
 it: a real reward event (|r| > `REWARD_EVENT`) is found when the predictor's reward at the same step has the
 same sign and is an event too; a real death is found when the predictor's first end lies within one step of it.
 Predictor ends past the reference's end are masked (`valid`), so "within one step" counts an end at the real
@@ -21,9 +21,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from deltasim.eval.rollout_fidelity import REWARD_EVENT
+REWARD_EVENT = 0.05
+"""|reward| above this is a reward event (Crafter's smallest real reward is a 0.1 health change)."""
 
 KINDS = ("positive", "negative", "termination")
+
+
+def reward_events(rewards: np.ndarray, sign: float, valid: np.ndarray) -> np.ndarray:
+    """(S, H) bool: the reward events of one sign (+1 or -1; |r| > `REWARD_EVENT`) at valid steps."""
+    return (np.sign(rewards) == sign) & (np.abs(rewards) > REWARD_EVENT) & valid
+
+
+def first_end_hits(imagined_end: np.ndarray, terminated: np.ndarray,
+                   valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Four (S,) arrays: whether the row's reference ends, at which step (H + 10 where it does not), whether the
+    predictor ends at a valid step, and whether its first such end lies within one step of the real end."""
+    h = valid.shape[1]
+    real_any, dream_any = terminated.any(axis=1), (imagined_end & valid).any(axis=1)
+    real_at = np.where(real_any, terminated.argmax(axis=1), h + 10)
+    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
+    return real_any, real_at, dream_any, real_any & dream_any & (np.abs(real_at - dream_at) <= 1)
 
 
 def event_hits(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict:
@@ -33,13 +50,10 @@ def event_hits(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, 
     one step of the real death."""
     valid, out = ref["valid"], {}
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        real = (np.sign(ref["rewards"]) == sign) & (np.abs(ref["rewards"]) > REWARD_EVENT) & valid
-        out[name] = (real, real & (np.sign(imagined_r) == sign) & (np.abs(imagined_r) > REWARD_EVENT))
-    h = valid.shape[1]
-    real_any, dream_any = ref["terminated"].any(axis=1), (imagined_end & valid).any(axis=1)
-    real_at = np.where(real_any, ref["terminated"].argmax(axis=1), h + 10)
-    dream_at = np.where(dream_any, (imagined_end & valid).argmax(axis=1), -h - 10)
-    out["termination"] = (real_any, real_at, real_any & dream_any & (np.abs(real_at - dream_at) <= 1))
+        real = reward_events(ref["rewards"], sign, valid)
+        out[name] = (real, real & reward_events(imagined_r, sign, valid))
+    real_any, real_at, _, hit = first_end_hits(imagined_end, ref["terminated"], valid)
+    out["termination"] = (real_any, real_at, hit)
     return out
 
 

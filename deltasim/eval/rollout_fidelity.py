@@ -23,9 +23,8 @@ from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import NUM_ACHIEVEMENTS, segment_bits
 from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.starts import StartBank, StartContexts
+from deltasim.eval.event_recall import first_end_hits, reward_events
 
-REWARD_EVENT = 0.05
-"""|reward| above this is a reward event (Crafter's smallest real reward is a 0.1 health change)."""
 ACHIEVEMENT_EVENT = 0.5
 """A reward above this is an achievement unlock (+1 in Crafter, with or without a 0.1 health change)."""
 HORIZONS = (1, 2, 5, 10, 15)
@@ -185,8 +184,7 @@ def reward_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) 
     out["return_real"] = float((real * valid).sum(axis=1).mean()) if len(real) else float("nan")
     out["return_imagined"] = float((imagined * valid).sum(axis=1).mean()) if len(real) else float("nan")
     for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        real_ev = (np.sign(real) == sign) & (np.abs(real) > REWARD_EVENT) & valid
-        dream_ev = (np.sign(imagined) == sign) & (np.abs(imagined) > REWARD_EVENT) & valid
+        real_ev, dream_ev = reward_events(real, sign, valid), reward_events(imagined, sign, valid)
         hits = int((real_ev & dream_ev).sum())
         out[f"{name}_real"], out[f"{name}_imagined"] = float(real_ev.sum()), float(dream_ev.sum())
         out[f"{name}_recall"], out[f"{name}_precision"] = _ratio(hits, int(real_ev.sum())), \
@@ -203,11 +201,8 @@ def reward_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) 
 
 def termination_detection(imagined: np.ndarray, real: np.ndarray, valid: np.ndarray) -> dict[str, float]:
     """Precision/recall of the first imagined end within one step of the real end, (S, H) bool arrays."""
-    h = real.shape[1]
-    real_any, dream_any = real.any(axis=1), (imagined & valid).any(axis=1)
-    real_at = np.where(real_any, real.argmax(axis=1), h + 10)
-    dream_at = np.where(dream_any, (imagined & valid).argmax(axis=1), -h - 10)
-    hits = int((real_any & dream_any & (np.abs(real_at - dream_at) <= 1)).sum())
+    real_any, _, dream_any, hit = first_end_hits(imagined, real, valid)
+    hits = int(hit.sum())
     return {"real": float(real_any.sum()), "imagined": float(dream_any.sum()), "hits": float(hits),
             "recall": _ratio(hits, int(real_any.sum())), "precision": _ratio(hits, int(dream_any.sum()))}
 
