@@ -1,9 +1,11 @@
 """Session 15: the shipped checkpoint = the last checkpoint of the Dyna run of `benchmarks/session15/dyna.sh`
 (tokenizer, world model, start bank and native agent, all from that run), with provenance naming the file it was
 warm-started from (session 14's shipped checkpoint) and that file's own provenance. Session 16 reuses it for
-the same run continued (and for its copy continued at another entropy weight), naming the commands that made it.
+the same run continued (and for its copy continued at another entropy weight), naming the commands that made it;
+session 22 for its fighting Dyna run, naming its own warm start and store.
 
-    .venv/bin/python benchmarks/session15/ship.py runs/s15/dyna/latest.safetensors OLD_SHIPPED OUT [COMMAND]
+    .venv/bin/python benchmarks/session15/ship.py runs/s15/dyna/latest.safetensors OLD_SHIPPED OUT \
+        [COMMAND [INIT_FROM [INIT_STORE]]]
 """
 import sys
 
@@ -13,6 +15,8 @@ from deltasim.models.build import build_components
 
 run_path, old_path, out = sys.argv[1:4]
 command = sys.argv[4] if len(sys.argv) > 4 else "benchmarks/session15/dyna.sh runs/s15/dyna 0 6"
+init_from = sys.argv[5] if len(sys.argv) > 5 else "checkpoints/crafter-cpu.safetensors of session 14"
+init_store = sys.argv[6] if len(sys.argv) > 6 else "runs/s14/mix"
 run, old = load_checkpoint(run_path), load_checkpoint(old_path)
 components = build_components(run.config)
 for name in ("tokenizer", "world_model"):
@@ -20,8 +24,7 @@ for name in ("tokenizer", "world_model"):
 net = ActorCritic(run.config.actor_critic)
 run.load_into("actor_critic", net)
 bank = {k: v for k, v in run.tensors.items() if k.startswith("start_bank.")}
-provenance = {**run.provenance, "command": command,
-              "init_from": "checkpoints/crafter-cpu.safetensors of session 14", "init_store": "runs/s14/mix",
+provenance = {**run.provenance, "command": command, "init_from": init_from, "init_store": init_store,
               "init_from_provenance": old.provenance}
 save_checkpoint(out, run.config, {**components.modules(), "actor_critic": net}, extra_tensors=bank,
                 provenance=provenance)
