@@ -62,6 +62,11 @@ class Checkpoint:
         """Load one component into `module`, failing clearly on missing, unexpected or mis-shaped tensors."""
         load_state_strict(module, self.state_dict(component), f"{self.path} [{component}]")
 
+    def save_as(self, path: str | Path, provenance: Mapping[str, Any] | None = None) -> Path:
+        """Write this checkpoint's config and tensors, unchanged, to `path` with `provenance` (default: its own):
+        a re-save that names where a file came from without rebuilding its modules."""
+        return save_tensors(path, self.config, self.tensors, self.provenance if provenance is None else provenance)
+
 
 def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], where: str) -> None:
     """`module.load_state_dict(state)` with shape checks first and an error that names `where`."""
@@ -93,13 +98,21 @@ def save_checkpoint(
     provenance: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write modules (by component name) and extra tensors (already prefixed) atomically to `path`."""
+    tensors = {f"{component}.{name}": tensor for component, module in modules.items()
+               for name, tensor in module.state_dict().items()}
+    return save_tensors(path, config, {**tensors, **(extra_tensors or {})}, provenance)
+
+
+def save_tensors(
+    path: str | Path,
+    config: DeltaIrisConfig,
+    tensors: Mapping[str, torch.Tensor],
+    provenance: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write prefixed tensors with `config` and `provenance` as a checkpoint, atomically (a temporary file
+    renamed over `path`), so a crash mid-write never leaves a half-written checkpoint."""
     path = Path(path)
-    tensors: dict[str, torch.Tensor] = {}
-    for component, module in modules.items():
-        for name, tensor in module.state_dict().items():
-            tensors[f"{component}.{name}"] = tensor.detach().to("cpu").contiguous().clone()
-    for name, tensor in (extra_tensors or {}).items():
-        tensors[name] = tensor.detach().to("cpu").contiguous().clone()
+    tensors = {name: t.detach().to("cpu").contiguous().clone() for name, t in tensors.items()}
     metadata = {
         "format": FORMAT,
         "format_version": str(FORMAT_VERSION),

@@ -83,3 +83,17 @@ def test_corrupt_config_metadata(tmp_path):
     save_file({"w": torch.zeros(2)}, str(path), metadata=meta)
     with pytest.raises(CheckpointError, match="config in the metadata is invalid"):
         load_checkpoint(path)
+
+
+def test_save_as_keeps_config_and_tensors_and_replaces_provenance(tmp_path):
+    config = make_config("tiny")
+    bank = torch.arange(12, dtype=torch.uint8).reshape(2, 6)
+    src = save_checkpoint(tmp_path / "a.safetensors", config, {"tokenizer": _encoder()},
+                          extra_tensors={"start_bank.frames": bank}, provenance={"frames": 1})
+    ckpt = load_checkpoint(src)
+    same = load_checkpoint(ckpt.save_as(tmp_path / "same.safetensors"))
+    renamed = load_checkpoint(ckpt.save_as(tmp_path / "b.safetensors", {"frames": 1, "init_from": "a"}))
+    assert same.provenance == {"frames": 1}
+    assert renamed.provenance == {"frames": 1, "init_from": "a"}
+    assert renamed.config == config and renamed.tensors.keys() == ckpt.tensors.keys()
+    assert all(torch.equal(renamed.tensors[k], t) for k, t in ckpt.tensors.items())

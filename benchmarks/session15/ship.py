@@ -2,30 +2,24 @@
 (tokenizer, world model, start bank and native agent, all from that run), with provenance naming the file it was
 warm-started from (session 14's shipped checkpoint) and that file's own provenance. Session 16 reuses it for
 the same run continued (and for its copy continued at another entropy weight), naming the commands that made it;
-session 22 for its fighting Dyna run, naming its own warm start and store.
+sessions 22 and 23 for their Dyna runs, naming their own warm start and store.
 
     .venv/bin/python benchmarks/session15/ship.py runs/s15/dyna/latest.safetensors OLD_SHIPPED OUT \
         [COMMAND [INIT_FROM [INIT_STORE]]]
 """
 import sys
 
-from deltasim.checkpoint import load_checkpoint, save_checkpoint
-from deltasim.models.actor_critic import ActorCritic
-from deltasim.models.build import build_components
+from deltasim.checkpoint import CheckpointError, load_checkpoint
 
 run_path, old_path, out = sys.argv[1:4]
 command = sys.argv[4] if len(sys.argv) > 4 else "benchmarks/session15/dyna.sh runs/s15/dyna 0 6"
 init_from = sys.argv[5] if len(sys.argv) > 5 else "checkpoints/crafter-cpu.safetensors of session 14"
 init_store = sys.argv[6] if len(sys.argv) > 6 else "runs/s14/mix"
 run, old = load_checkpoint(run_path), load_checkpoint(old_path)
-components = build_components(run.config)
-for name in ("tokenizer", "world_model"):
-    run.load_into(name, components.modules()[name])
-net = ActorCritic(run.config.actor_critic)
-run.load_into("actor_critic", net)
-bank = {k: v for k, v in run.tensors.items() if k.startswith("start_bank.")}
+parts = {"tokenizer", "world_model", "actor_critic", "start_bank"}
+if run.components() != parts:
+    raise CheckpointError(f"{run_path}: holds {sorted(run.components())}, a shipped file holds {sorted(parts)}")
 provenance = {**run.provenance, "command": command, "init_from": init_from, "init_store": init_store,
               "init_from_provenance": old.provenance}
-save_checkpoint(out, run.config, {**components.modules(), "actor_critic": net}, extra_tensors=bank,
-                provenance=provenance)
+run.save_as(out, provenance)
 print("wrote", out)
