@@ -34,7 +34,6 @@ often the predictor unlocks it at all.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import os
 import time
@@ -42,86 +41,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from option_pay import OptionActor, Snapshot, play_to_snapshots, snapshot_contexts
 
 from deltasim.checkpoint import load_checkpoint
-from deltasim.dream.registration import make_dream_vector_env
 from deltasim.envs.crafter import ACHIEVEMENTS
 from deltasim.eval.event_recall import event_hits, recall_by_step, recall_intervals
+from deltasim.eval.live_states import play_to_snapshots, reference_futures, replay_in_dream, replay_in_game
 from deltasim.eval.rollout_fidelity import reward_detection, termination_detection
 
 RESULTS = Path(__file__).parent / "results"
-
-
-def reference_futures(ckpt, snaps: list[Snapshot], horizon: int, seed: int) -> dict[str, np.ndarray]:
-    """The agent's own `horizon` steps from a copy of every state: actions, rewards, terminated (S, H), and
-    `valid` (S, H): the step starts on a real frame (alive, or the step right after the end, as in
-    `rollout_fidelity`), and unlocks (S, H, A): the achievements each step unlocked. Actions after the end are
-    noop (0)."""
-    envs = [copy.deepcopy(s.env) for s in snaps]
-    actor = OptionActor("agent", ckpt, snaps, seed)
-    n = len(snaps)
-    obs = np.stack([s.frames[-1] for s in snaps])
-    unlocked = np.stack([s.unlocked[-1] for s in snaps])
-    out = {"actions": np.zeros((n, horizon), np.int64), "rewards": np.zeros((n, horizon), np.float32),
-           "terminated": np.zeros((n, horizon), bool), "valid": np.zeros((n, horizon), bool),
-           "unlocks": np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)}
-    alive, ended_at = np.ones(n, bool), np.full(n, -10)
-    for t in range(horizon):
-        actions = actor(obs, unlocked)
-        out["valid"][:, t] = alive | (ended_at == t - 1)
-        for k in np.flatnonzero(alive):
-            o, r, terminated, truncated, info = envs[k].step(int(actions[k]))
-            out["actions"][k, t], out["rewards"][k, t], out["terminated"][k, t] = actions[k], r, terminated
-            out["unlocks"][k, t] = (info["achievements_vector"] > 0) & ~unlocked[k]
-            obs[k], unlocked[k] = o, info["achievements_vector"] > 0
-            if terminated or truncated:
-                alive[k], ended_at[k] = False, t
-    return out
-
-
-def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
-                   reseed: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(S, H) rewards and terminated and (S, H, A) unlocks of `actions` replayed in fresh copies of the states;
-    `reseed`: reseed copy k's world generator with reseed + k (None: keep the copied generator)."""
-    n, horizon = actions.shape
-    rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
-    unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
-    for k, snap in enumerate(snaps):
-        env = copy.deepcopy(snap.env)
-        if reseed is not None:
-            env.crafter_env._world.random.seed(reseed + k)  # one generator, shared by the world and its objects
-        unlocked = snap.unlocked[-1].copy()
-        for t in range(horizon):
-            _, r, terminated, truncated, info = env.step(int(actions[k, t]))
-            rewards[k, t], ends[k, t] = r, terminated
-            unlocks[k, t] = (info["achievements_vector"] > 0) & ~unlocked
-            unlocked |= unlocks[k, t]
-            if terminated or truncated:
-                break
-    return rewards, ends, unlocks
-
-
-def replay_in_dream(ckpt, snaps: list[Snapshot], actions: np.ndarray, seed: int, batch: int = 256,
-                    temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(S, H) imagined rewards and terminated and (S, H, A) imagined unlocks of `actions` in the dream from the
-    states' real contexts (`temperature`: of the dream's Δ-token sampling, 0 = the most likely tokens)."""
-    n, horizon = actions.shape
-    rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
-    unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
-    for lo in range(0, n, batch):
-        part = snaps[lo:lo + batch]
-        env = make_dream_vector_env(ckpt, num_envs=len(part), horizon=horizon + 1, temperature=temperature)
-        env.reset(seed=seed + lo, options={"starts": snapshot_contexts(part)})
-        alive = np.ones(len(part), bool)
-        for t in range(horizon):
-            _, r, terminated, _, _ = env.step(actions[lo:lo + len(part), t])
-            rewards[lo:lo + len(part), t] = np.asarray(r) * alive  # nothing is paid after the dream's own end
-            ends[lo:lo + len(part), t] = np.asarray(terminated) & alive
-            unlocks[lo:lo + len(part), t] = env.dream.last_unlocks.cpu().numpy() & alive[:, None]
-            alive &= ~np.asarray(terminated)
-        env.close()
-    return rewards, ends, unlocks
 
 
 def scores(imagined_r: np.ndarray, imagined_end: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, float]:

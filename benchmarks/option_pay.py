@@ -28,8 +28,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,73 +35,14 @@ import torch
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.dream.registration import make_dream_vector_env
-from deltasim.dream.starts import StartContexts
-from deltasim.envs.crafter import ACHIEVEMENTS, ACTION_NAMES, CrafterEnv
-from deltasim.training.agents import native_agent_from_checkpoint
+from deltasim.envs.crafter import ACHIEVEMENTS, ACTION_NAMES
+from deltasim.eval.live_states import AgentActor, Snapshot, play_to_snapshots, snapshot_contexts
 
 RESULTS = Path(__file__).parent / "results"
 SLEEP, NOOP, TABLE = (ACTION_NAMES.index(a) for a in ("sleep", "noop", "place_table"))
 DUSK = 150
 """Episode step from which Crafter's daylight falls (darkest at 210 of every 300) and zombies multiply."""
-
-
-@dataclass
-class Snapshot:
-    """A copied real state and the real context that leads to it."""
-
-    env: CrafterEnv
-    frames: np.ndarray  # (n+1, 64, 64, 3) uint8, the last one the current observation
-    actions: np.ndarray  # (n,) int64
-    unlocked: np.ndarray  # (n+1, A) bool, before each frame's action
-    inventory: dict
-    step: int  # the episode's step count at the copy (Crafter's day: dusk from ~150, the darkest at 210)
-
-
-def play_to_snapshots(ckpt, envs: int, snapshots: list[int], burn_in: int, seed: int,
-                      should_copy: Callable[[int, CrafterEnv, int], bool] | None = None,
-                      limit: int | None = None) -> list[Snapshot]:
-    """Play `envs` real test worlds with the checkpoint's agent for max(snapshots) steps; copy every episode
-    that has run >= burn_in steps at each step of `snapshots`, or, with `should_copy`, wherever
-    `should_copy(k, env, t)` is True (world k's env after step t; asked only once the context is full); at most
-    `limit` copies."""
-    policy = native_agent_from_checkpoint(ckpt, seed=seed).policy
-    real = [CrafterEnv(seed=seed + i) for i in range(envs)]
-    first = [e.reset() for e in real]
-    obs = np.stack([o for o, _ in first])
-    infos = [i for _, i in first]
-    history = [([o], [], [i["achievements_vector"] > 0]) for o, i in first]  # frames, actions, unlocked
-    out: list[Snapshot] = []
-    for t in range(1, max(snapshots) + 1):
-        policy.observe_infos({"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
-        actions = policy(obs)
-        for k, env in enumerate(real):
-            o, _, terminated, truncated, info = env.step(int(actions[k]))
-            frames, acts, unlocked = history[k]
-            acts.append(int(actions[k]))
-            if terminated or truncated:
-                o, info = env.reset()
-                policy.reset(np.array([k]))
-                history[k] = frames, acts, unlocked = [], [], []
-            frames.append(o)
-            unlocked.append(info["achievements_vector"] > 0)
-            del frames[: -(burn_in + 1)], acts[: -burn_in], unlocked[: -(burn_in + 1)]
-            obs[k], infos[k] = o, info
-            if len(frames) != burn_in + 1 or len(acts) != burn_in or (limit is not None and len(out) >= limit):
-                continue
-            if (t in snapshots) if should_copy is None else should_copy(k, env, t):
-                out.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
-                                    dict(info["inventory"]), int(env.crafter_env._step)))
-        if limit is not None and len(out) >= limit:
-            break
-    return out
-
-
-def snapshot_contexts(snaps: list[Snapshot]) -> StartContexts:
-    """The real contexts of the snapshots, as dream starts."""
-    return StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
-                         torch.as_tensor(np.stack([s.actions for s in snaps])),
-                         torch.ones(len(snaps), snaps[0].frames.shape[0], dtype=torch.bool),
-                         torch.as_tensor(np.stack([s.unlocked for s in snaps])))
+# The live states (`Snapshot`, `play_to_snapshots`, `snapshot_contexts`) live in `deltasim.eval.live_states`.
 
 
 def eligible(option: str, snap: Snapshot) -> bool:
@@ -120,20 +59,14 @@ class OptionActor:
     """The actions of one option for N rows (the agent's policy is burned in on the contexts)."""
 
     def __init__(self, option: str, ckpt, snaps: list[Snapshot], seed: int) -> None:
-        self.option, self.t, n = option, 0, len(snaps)
+        self.option, self.t, self.n = option, 0, len(snaps)
         self.rng = np.random.default_rng(seed)
-        self.policy = None
-        if option == "agent":
-            self.policy = native_agent_from_checkpoint(ckpt, seed=seed).policy
-            frames = np.stack([s.frames[:-1] for s in snaps])
-            self.policy.arm_burn_in(frames, np.ones(frames.shape[:2], dtype=bool))
-        self.n = n
+        self.agent = AgentActor(ckpt, snaps, seed) if option == "agent" else None
 
     def __call__(self, obs: np.ndarray, unlocked: np.ndarray) -> np.ndarray:
         t, self.t = self.t, self.t + 1
-        if self.option == "agent":
-            self.policy.observe_infos({"achievements_vector": unlocked.astype(np.int64)})
-            return self.policy(obs)
+        if self.agent is not None:
+            return self.agent(obs, unlocked)
         if self.option == "random":
             return self.rng.integers(0, len(ACTION_NAMES), size=self.n)
         first = SLEEP if self.option == "sleep" else TABLE

@@ -21,13 +21,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agent_eval import score  # noqa: E402
-from option_pay import play_to_snapshots, snapshot_contexts  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
 from deltasim.data.sampler import SegmentSampler  # noqa: E402
 from deltasim.data.store import EpisodeStore  # noqa: E402
 from deltasim.dream.registration import load_components  # noqa: E402
 from deltasim.dream.starts import StartBank, StartContexts, StoreStarts  # noqa: E402
+from deltasim.eval.live_states import play_to_snapshots, snapshot_contexts  # noqa: E402
 from deltasim.models.actor_critic import ActorCritic  # noqa: E402
 from deltasim.training.actor_critic_trainer import ActorCriticTrainer  # noqa: E402
 from deltasim.training.agents import ActorCriticPolicy  # noqa: E402

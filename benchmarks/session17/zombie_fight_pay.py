@@ -28,11 +28,12 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from option_pay import Snapshot, play_to_snapshots, run_dream, run_real, summary  # noqa: E402
+from option_pay import run_dream, run_real, summary  # noqa: E402
 
 from deltasim.checkpoint import load_checkpoint  # noqa: E402
 from deltasim.data.zombie_fights import DO, MOVE_TOWARD  # noqa: E402
 from deltasim.envs.crafter import ACHIEVEMENTS, CrafterEnv, adjacent_zombie_direction  # noqa: E402
+from deltasim.eval.live_states import Snapshot, play_to_snapshots  # noqa: E402
 
 DEFEAT = ACHIEVEMENTS.index("defeat_zombie")
 
