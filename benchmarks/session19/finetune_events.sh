@@ -4,14 +4,14 @@
 # on an unlock or episode end as in the shipped recipe, its unlock head learning TARGETS: `first` (each first
 # unlock, the shipped recipe: the control) or `every` (every step an achievement's count rose). The shipped agent
 # is put back beside it. BASE (default the shipped file) is the checkpoint fine-tuned, THREADS (default 1) its
-# threads. Resumable: run it again after a kill.
-#   [BASE=CKPT] [THREADS=N] benchmarks/session19/finetune_events.sh NAME TARGETS [UPDATES] [DATA]
+# threads, OUT_DIR (default runs/s19) where it writes NAME.*. Resumable: run it again after a kill.
+#   [BASE=CKPT] [THREADS=N] [OUT_DIR=DIR] benchmarks/session19/finetune_events.sh NAME TARGETS [UPDATES] [DATA]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NAME=$1 TARGETS=$2 UPDATES=${3:-1200} DATA=${4:-runs/s19/agentmix}
 PY=.venv/bin/python
 BASE=${BASE:-checkpoints/crafter-cpu.safetensors} THREADS=${THREADS:-1}
-OUT=runs/s19/$NAME
+OUT=${OUT_DIR:-runs/s19}/$NAME
 uptime
 RESUME=()
 if [ -d "$OUT.wm.safetensors.run" ]; then RESUME=(--resume); fi
