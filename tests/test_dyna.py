@@ -98,9 +98,12 @@ def test_actor_critic_update_in_the_dream_env(tiny_ckpt, crafter_store):
 def test_tiny_loop_end_to_end(tmp_path):
     run_dir = tmp_path / "run"
     options = TrainAgentConfig(run_dir=run_dir, preset="tiny", device="cpu", progress=False,
-                               agent_late_fraction=0.5, agent_late_from=4)  # half the starts late in episodes
+                               agent_late_fraction=0.5, agent_late_from=4,  # half the starts late in episodes
+                               keep_every=5)  # of 2 epochs: only the last one is kept
     loop = DynaLoop(options)
     loop.run()
+    assert sorted(p.name for p in run_dir.glob("epoch_*.safetensors")) == ["epoch_0002.safetensors"]
+    assert (run_dir / "epoch_0002.safetensors").read_bytes() == (run_dir / "latest.safetensors").read_bytes()
     assert (loop.starts.late_fraction, loop.starts.late_from) == (0.5, 4)
     for name in (
         "config.json",
@@ -193,7 +196,7 @@ def test_sigkill_mid_epoch_then_resume(tmp_path):
     cmd = [sys.executable, str(REPO / "train_agent.py"), "--device", "cpu", "--threads", "1", "--no-progress"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        cmd + ["--preset", "tiny", "--run-dir", str(run_dir), "--epochs", "2"],
+        cmd + ["--preset", "tiny", "--run-dir", str(run_dir), "--epochs", "2", "--keep-every", "1"],
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,
@@ -240,6 +243,8 @@ def test_sigkill_mid_epoch_then_resume(tmp_path):
     assert sum(int(n) for n in counts["tokenizer"].values()) == tok.batch_size * tok.steps_per_epoch
     assert sum(int(n) for n in counts["actor_critic"].values()) == ac.batch_size * ac.steps_per_epoch
     assert load_checkpoint(run_dir / "latest.safetensors").provenance["epochs"] == 2
+    kept = [load_checkpoint(run_dir / f"epoch_{e:04d}.safetensors").provenance["epochs"] for e in (1, 2)]
+    assert kept == [1, 2] and not list(run_dir.glob("*.tmp"))  # each epoch's own file, across the kill
 
 
 def test_sb3_ppo_agent_loop(tmp_path):

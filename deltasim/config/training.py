@@ -146,6 +146,9 @@ class DynaConfig:
     """First epoch that trains the agent in the dream."""
     eval_every: int = 50
     """Epochs between evaluations in the real test envs (the last epoch is always evaluated)."""
+    keep_every: int = 0
+    """Also keep the checkpoint of every this many epochs (and of the last) as `epoch_NNNN.safetensors` beside
+    `latest.safetensors`, so that a run's epochs can be scored afterwards and one chosen (0: the latest only)."""
     num_test_envs: int = 32
     """Real test envs stepped together during an evaluation."""
     eval_episodes: int = 64

@@ -3,14 +3,17 @@ policy, train the tokenizer, the world model and the agent (in the dream), evalu
 epochs, checkpoint. Epoch 1 collects with uniformly random actions and does not update sampling counts.
 
 Run directory: `config.json` (resolved), `store/` (the episode store), `tensorboard/`, `latest.safetensors`
-(checkpoint), `train_state.safetensors` + `progress.json` (resume), `eval/epoch_XXXX.json`, `summary.md`.
+(checkpoint; `epoch_XXXX.safetensors` too with `DynaConfig.keep_every`), `train_state.safetensors` +
+`progress.json` (resume), `eval/epoch_XXXX.json`, `summary.md`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import random
+import shutil
 import time
 from pathlib import Path
 
@@ -313,13 +316,18 @@ class DynaLoop:
             "world_model_steps": self.wm_trainer.steps,
             "run_dir": str(self.run_dir),
         }
-        save_checkpoint(
+        latest = save_checkpoint(
             self.run_dir / "latest.safetensors",
             self.config,
             {**self.components.modules(), **self.agent.modules()},
             extra_tensors=bank.to_tensors(),
             provenance=provenance,
         )
+        keep = self.config.dyna.keep_every
+        if keep and (epoch % keep == 0 or epoch == self.config.dyna.epochs):
+            kept = run_report.epoch_checkpoint_path(self.run_dir, epoch)
+            shutil.copyfile(latest, kept.with_name(kept.name + ".tmp"))
+            os.replace(kept.with_name(kept.name + ".tmp"), kept)
 
     def _write_summary(self) -> None:
         header = {

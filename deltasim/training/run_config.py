@@ -98,6 +98,9 @@ class TrainAgentConfig:
     """Budget override: evaluate in the real test envs every this many epochs (preset cpu: 2)."""
     eval_episodes: int | None = None
     """Budget override: real test episodes per evaluation (preset cpu: 8)."""
+    keep_every: int | None = None
+    """Run override: also keep every this many epochs' checkpoint (and the last one) as
+    `<run_dir>/epoch_NNNN.safetensors` (`DynaConfig.keep_every`; presets: 0 = only `latest.safetensors`)."""
     imagined_gain_floor: float | None = None
     """Dream override: imagined positive rewards below this are paid as 0 (`WorldModelConfig.imagined_gain_floor`;
     presets: 0, the paper's mean reward)."""
@@ -143,6 +146,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "event_fraction": ("sampler", "event_fraction", 0),
     "eval_every": ("dyna", "eval_every", 1),
     "eval_episodes": ("dyna", "eval_episodes", 1),
+    "keep_every": ("dyna", "keep_every", 0),
     "imagined_gain_floor": ("world_model", "imagined_gain_floor", 0),
 }
 """The budget (and dream) options of `TrainAgentConfig`, the config fields they set (fresh runs and resumes

@@ -57,6 +57,11 @@ def eval_path(run_dir: Path, epoch: int) -> Path:
     return run_dir / "eval" / f"epoch_{epoch:04d}.json"
 
 
+def epoch_checkpoint_path(run_dir: Path, epoch: int) -> Path:
+    """`run_dir/epoch_XXXX.safetensors`: an epoch's checkpoint kept by `DynaConfig.keep_every`."""
+    return run_dir / f"epoch_{epoch:04d}.safetensors"
+
+
 def _fmt(value: Any, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
