@@ -5,9 +5,10 @@
 # target, the player's tiles weighted 5x in the decoder; benchmarks/session21/build_candidate.sh) on its store
 # (runs/s19/agentmix), with the unlock head trained on every event. FIGHTS=1 makes the collecting agent fight
 # every zombie that stands next to it (session 17's lead: the dream did not pay fighting for lack of data).
+# INIT and INIT_STORE override the warm start and its store (session23/dyna_continue.sh).
 #   FIGHTS=0|1 benchmarks/session22/dyna_every.sh RUN SEED EPOCHS [THREADS]   # the same RUN again resumes it
 set -euo pipefail
 FLAGS="--unlock-targets every"
 [ "${FIGHTS:-0}" = 1 ] && FLAGS="$FLAGS --collect-fight-prob 1"
-INIT=runs/s19/every_focus5.safetensors INIT_STORE=runs/s19/agentmix EXTRA_FLAGS="$FLAGS" \
+INIT=${INIT:-runs/s19/every_focus5.safetensors} INIT_STORE=${INIT_STORE:-runs/s19/agentmix} EXTRA_FLAGS="$FLAGS" \
   exec "$(dirname "$0")/../session15/dyna.sh" "$@"
