@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import random
-import shutil
 import time
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from tqdm.auto import tqdm
 
 from deltasim.checkpoint import save_checkpoint
 from deltasim.config import DeltaIrisConfig, DynaConfig
+from deltasim.data.atomic_files import atomic_write
 from deltasim.data.collector import Collector
 from deltasim.data.event_index import EventIndex
 from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPolicy
@@ -325,9 +324,7 @@ class DynaLoop:
         )
         keep = self.config.dyna.keep_every
         if keep and (epoch % keep == 0 or epoch == self.config.dyna.epochs):
-            kept = run_report.epoch_checkpoint_path(self.run_dir, epoch)
-            shutil.copyfile(latest, kept.with_name(kept.name + ".tmp"))
-            os.replace(kept.with_name(kept.name + ".tmp"), kept)
+            atomic_write(run_report.epoch_checkpoint_path(self.run_dir, epoch), [latest.read_bytes()])
 
     def _write_summary(self) -> None:
         header = {
