@@ -98,7 +98,7 @@ def run_real(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int,
 def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int,
               actor=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N, A) unlocks, (N,) summed rewards and (N,) deaths of the option in the dream from the states' real
-    contexts (`actor` as in `run_real`)."""
+    contexts (`actor` as in `run_real`); a dream without achievement memory unlocks nothing."""
     env = make_dream_vector_env(ckpt, num_envs=len(snaps), horizon=horizon + 1)
     obs, _ = env.reset(seed=seed, options={"starts": snapshot_contexts(snaps)})
     actor = OptionActor(option, ckpt, snaps, seed) if actor is None else actor
@@ -107,9 +107,10 @@ def run_dream(option: str, ckpt, snaps: list[Snapshot], horizon: int, seed: int,
     total, paid = np.zeros((len(snaps), len(ACHIEVEMENTS))), np.zeros(len(snaps))
     for _ in range(horizon):
         obs, rewards, terminated, _, _ = env.step(actor(np.asarray(obs), unlocked))
-        new = env.dream.last_unlocks.cpu().numpy()
-        total += new & alive[:, None]
-        unlocked |= new
+        new = env.dream.last_unlocks.cpu().numpy()  # (N, A); (N, 0) for a dream without achievement memory
+        if new.shape[1]:  # a memoryless dream unlocks nothing (its rewards are still paid below)
+            total += new & alive[:, None]
+            unlocked |= new
         paid += np.asarray(rewards) * alive
         died |= alive & np.asarray(terminated)
         alive &= ~np.asarray(terminated)

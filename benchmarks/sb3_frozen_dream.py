@@ -6,7 +6,8 @@
 The SB3 counterpart of `agent_frozen_dream.py`, on the same protocol: the world model never changes, dream episodes
 start from real contexts of `--store` (train split; `--starts-newest N`: only its newest N episodes) and are cut
 after the preset's `dyna.sb3_dream_horizon` imagined steps, the agent is `deltasim.training.sb3_agent.SB3Agent`
-(what `train_agent.py --agent sb3:PPO` trains, `CnnPolicy`, the preset's PPO sizes), and the trained policy
+(what `train_agent.py --agent sb3:PPO` trains, `CnnPolicy`, the preset's PPO sizes; `--unlocked-input`:
+`MultiInputPolicy` on the frame and the achievements unlocked so far, as `--agent-unlocked-input`), and the trained policy
 (sampled actions) is scored by `agent_eval.score` on `--episodes` real episodes of the same fixed test worlds (eval
 seed 1234) as the native agent. `--curve-every N` also scores it on `--curve-episodes` real episodes (eval seed
 4321) every N imagined steps; `--curve-png` plots that curve.
@@ -51,6 +52,9 @@ def main() -> None:
                         help="dream episodes start only in the newest N episodes of --store (0: all)")
     parser.add_argument("--gain-floor", type=float, default=None,
                         help="override the checkpoint's world_model.imagined_gain_floor")
+    parser.add_argument("--unlocked-input", action="store_true",
+                        help="the policy also observes the unlocked achievements (DynaConfig.sb3_unlocked_input: "
+                             "MultiInputPolicy; needs a world model with achievement memory)")
     args = parser.parse_args()
     if args.steps < 1 or args.episodes < 1 or args.curve_every < 0 or args.starts_newest < 0:
         parser.error("--steps and --episodes must be >= 1, --curve-every and --starts-newest >= 0")
@@ -61,6 +65,7 @@ def main() -> None:
     if args.gain_floor is not None:
         components.world_model.set_gain_floor(args.gain_floor)
     config = ckpt.config
+    config.dyna.sb3_unlocked_input = args.unlocked_input
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
     starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
@@ -86,7 +91,7 @@ def main() -> None:
         "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
         "ckpt": str(args.ckpt), "store": str(args.store), "starts_newest": args.starts_newest,
         "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
-        "num_envs": config.dyna.sb3_num_envs, "curve": curve,
+        "num_envs": config.dyna.sb3_num_envs, "unlocked_input": args.unlocked_input, "curve": curve,
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
     }

@@ -162,8 +162,12 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v4", collect_burst_length=5))
     with pytest.raises(ValueError, match="--event-fraction is a fraction"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "v2", event_fraction=2.0))
-    with pytest.raises(ValueError, match="--agent-unlocked-input is for the native agent"):
+    with pytest.raises(ValueError, match="--agent-unlocked-input needs a world model with achievement memory"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "w", agent_unlocked_input=True))
     _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "x", agent_unlocked_input=True,
                                                    achievement_memory=True))
     assert config.actor_critic.unlocked_input == config.world_model.num_achievements == 22
+    assert not config.dyna.sb3_unlocked_input
+    _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "x2", agent="sb3:PPO",
+                                                   agent_unlocked_input=True, achievement_memory=True))
+    assert config.dyna.sb3_unlocked_input and config.actor_critic.unlocked_input == 0

@@ -247,14 +247,18 @@ def test_sigkill_mid_epoch_then_resume(tmp_path):
     assert kept == [1, 2] and not list(run_dir.glob("*.tmp"))  # each epoch's own file, across the kill
 
 
-def test_sb3_ppo_agent_loop(tmp_path):
+@pytest.mark.parametrize("unlocked", [False, True], ids=["frames", "unlocked"])
+def test_sb3_ppo_agent_loop(tmp_path, unlocked):
     pytest.importorskip("stable_baselines3")
     run_dir = tmp_path / "run"
     options = TrainAgentConfig(
-        run_dir=run_dir, preset="tiny", agent="sb3:PPO", device="cpu", epochs=1, progress=False
+        run_dir=run_dir, preset="tiny", agent="sb3:PPO", device="cpu", epochs=1, progress=False,
+        achievement_memory=unlocked, agent_unlocked_input=unlocked,
     )
     loop = DynaLoop(options)
     loop.run()
+    policy_class = type(loop.agent.model.policy).__name__
+    assert policy_class == ("MultiInputActorCriticPolicy" if unlocked else "ActorCriticCnnPolicy")
     dyna = make_config("tiny").dyna
     timesteps = loop.agent.model.num_timesteps
     assert timesteps >= dyna.sb3_steps_per_epoch
@@ -270,7 +274,10 @@ def test_sb3_ppo_agent_loop(tmp_path):
     ):
         assert torch.equal(a, b)
     assert resumed.agent.model.policy.optimizer.state_dict()["state"]  # Adam moments restored
+    assert type(resumed.agent.model.policy).__name__ == policy_class  # the observation layout is in the config
     resumed.writer.close()
+    if unlocked:
+        return
     with pytest.raises(ValueError, match="unknown SB3 algorithm"):
         DynaLoop(
             TrainAgentConfig(run_dir=tmp_path / "bad", preset="tiny", agent="sb3:NoSuchAlgo", device="cpu")
@@ -289,7 +296,7 @@ def test_play_agent_needs_an_actor_critic(tiny_ckpt):
 def test_collection_policy_adds_random_bursts_when_configured():
     from deltasim.config.training import DynaConfig
     from deltasim.data.policies import EpsilonGreedy, RandomBursts
-    from deltasim.training.dyna import exploring_policy
+    from deltasim.training.exploration import exploring_policy
 
     obs = np.zeros((3, 64, 64, 3), np.uint8)
     agent = lambda o: np.full(len(o), 5, np.int64)  # noqa: E731

@@ -10,7 +10,7 @@ from deltasim.config import DynaConfig
 from deltasim.data.policies import observe_infos, reset_policy
 from deltasim.data.zombie_fights import DO, MOVE_TOWARD, ZombieFights
 from deltasim.envs.crafter import ACHIEVEMENTS, ACTION_NAMES, CrafterEnv, adjacent_zombie_direction
-from deltasim.training.dyna import exploring_policy
+from deltasim.training.exploration import exploring_policy
 
 NOOP = ACTION_NAMES.index("noop")
 

@@ -21,15 +21,14 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm.auto import tqdm
 
 from deltasim.checkpoint import save_checkpoint
-from deltasim.config import DeltaIrisConfig, DynaConfig
+from deltasim.config import DeltaIrisConfig
 from deltasim.data.atomic_files import atomic_write
 from deltasim.data.collector import Collector
 from deltasim.data.event_index import EventIndex
-from deltasim.data.policies import EpsilonGreedy, Policy, RandomBursts, RandomPolicy
+from deltasim.data.policies import RandomPolicy
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.data.unlocks import require_event_steps, require_unlock_steps
-from deltasim.data.zombie_fights import ZombieFights
 from deltasim.dream.starts import StoreStarts, make_start_bank
 from deltasim.envs import make_real_vector_env, spawn_env_seeds, split_env_kwargs
 from deltasim.eval.real_eval import evaluate_policy
@@ -39,23 +38,12 @@ from deltasim.training import dyna_records, run_report
 from deltasim.training.agents import make_agent, mean_metrics
 from deltasim.training.component_trainer import TokenizerTrainer, WorldModelTrainer
 from deltasim.training.event_prior import set_event_prior_shift
+from deltasim.training.exploration import exploring_policy
 from deltasim.training.optim import resolve_device
 from deltasim.training.run_config import TrainAgentConfig, resolve_run
 from deltasim.training.run_state import PHASES, RunProgress, RunState
 from deltasim.training.state import rng_state, set_rng_state
 from deltasim.training.warm_start import load_weights, seed_store, seeded_frames
-
-
-def exploring_policy(acting: Policy, dyna: DynaConfig, n: int, num_actions: int, seeds: tuple[int, int]) -> Policy:
-    """The agent's collection policy: `acting` with uniform random actions at rate `dyna.epsilon`, runs of
-    `dyna.burst_length` random actions started at rate `dyna.burst_rate` when bursts are on, and fights with an
-    adjacent zombie at probability `dyna.fight_prob` (envs whose info reports one: Crafter)."""
-    policy: Policy = EpsilonGreedy(acting, np.full(n, dyna.epsilon), num_actions, seed=seeds[0])
-    if dyna.burst_length > 0 and dyna.burst_rate > 0:
-        policy = RandomBursts(policy, dyna.burst_rate, dyna.burst_length, num_actions, seed=seeds[1])
-    if dyna.fight_prob > 0:
-        policy = ZombieFights(policy, dyna.fight_prob, dyna.fight_steps, seed=seeds[1] + 1)
-    return policy
 
 
 class DynaLoop:
@@ -265,17 +253,10 @@ class DynaLoop:
         if epoch < self.config.dyna.agent_start_epoch:
             return
         metrics = self.agent.train_in_dream(update_counts=not self._from_scratch(epoch))
-        run_report.log_scalars(self.writer, "train/agent", metrics, epoch)
+        real = self.progress.epoch_metrics.get("collect_reward_per_step")
+        dyna_records.log_agent(self.writer, metrics, real, epoch)
         if "imagined_return" in metrics:
-            self.writer.add_scalar("return/imagined", metrics["imagined_return"], epoch)
             self.progress.epoch_metrics["imagined_return"] = metrics["imagined_return"]
-        imagined, real = metrics.get("imagined_reward_per_step"), self.progress.epoch_metrics.get(
-            "collect_reward_per_step"
-        )
-        if imagined is not None:
-            self.writer.add_scalar("return/imagined_reward_per_step", imagined, epoch)
-        if imagined is not None and real:  # > 1: the dream over-pays what the policy earns in the real game
-            self.writer.add_scalar("return/imagined_over_real_reward_per_step", imagined / real, epoch)
 
     def _eval(self, epoch: int) -> None:
         dyna = self.config.dyna

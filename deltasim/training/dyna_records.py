@@ -96,3 +96,16 @@ def eval_row(
         row["human_normalized_score"] = float(hns(game, s.mean_return))
     row["imagined_return"] = imagined_return
     return row
+
+
+def log_agent(writer: SummaryWriter, metrics: dict[str, float], real_reward_per_step: float | None, epoch: int) -> None:
+    """An agent phase's metrics under `train/agent/`; the imagined return and reward per step under `return/`,
+    and their ratio to the reward per step the policy earned while collecting (> 1: the dream over-pays)."""
+    run_report.log_scalars(writer, "train/agent", metrics, epoch)
+    if "imagined_return" in metrics:
+        writer.add_scalar("return/imagined", metrics["imagined_return"], epoch)
+    imagined = metrics.get("imagined_reward_per_step")
+    if imagined is not None:
+        writer.add_scalar("return/imagined_reward_per_step", imagined, epoch)
+        if real_reward_per_step:
+            writer.add_scalar("return/imagined_over_real_reward_per_step", imagined / real_reward_per_step, epoch)

@@ -113,9 +113,10 @@ class TrainAgentConfig:
     achievement's count rose (`every`, beyond the paper; `WorldModelConfig.unlock_targets`); default: the
     preset's or the --init-from checkpoint's (`first`)."""
     agent_unlocked_input: bool = False
-    """Beyond the paper: the native agent also reads the achievements its episode has unlocked so far
-    (`ActorCriticConfig.unlocked_input`), which needs a world model with achievement memory (--achievement-memory
-    or an --init-from checkpoint that has one); a warm-started agent gains the input at zero. Fresh runs only."""
+    """Beyond the paper: the agent also reads the achievements its episode has unlocked so far (native:
+    `ActorCriticConfig.unlocked_input`, a warm-started agent gains the input at zero; sb3:
+    `DynaConfig.sb3_unlocked_input`, a dict observation and `MultiInputPolicy`), which needs a world model with
+    achievement memory (--achievement-memory or an --init-from checkpoint that has one). Fresh runs only."""
     init_from: Path | None = None
     """Warm start from this checkpoint: its model config (instead of a preset) and its tokenizer, world-model
     and (native agent) actor-critic weights. Every epoch, the first included, then collects with the agent and
@@ -263,9 +264,12 @@ def resolve_run(
                              "or an --init-from checkpoint with one)")
         config.world_model.unlock_targets = options.unlock_targets
     if options.agent_unlocked_input:
-        if options.agent != "native" or config.world_model.num_achievements == 0:
-            raise ValueError("--agent-unlocked-input is for the native agent with a world model that has achievement "
-                             "memory (--achievement-memory, or an --init-from checkpoint with one)")
-        config.actor_critic.unlocked_input = config.world_model.num_achievements
+        if config.world_model.num_achievements == 0:
+            raise ValueError("--agent-unlocked-input needs a world model with achievement memory "
+                             "(--achievement-memory, or an --init-from checkpoint with one)")
+        if options.agent == "native":
+            config.actor_critic.unlocked_input = config.world_model.num_achievements
+        else:  # sb3:<Algorithm>: {"image", "unlocked"} observations and MultiInputPolicy
+            config.dyna.sb3_unlocked_input = True
     apply_budget(options, config)
     return dataclasses.replace(options, run_dir=run_dir), config, run_dir, False

@@ -11,21 +11,44 @@ from typing import Any
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from torch import nn
 
 from deltasim.config import DeltaIrisConfig
 from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.starts import StoreStarts
+from deltasim.dream.unlocked_observation import UnlockedObservation, with_unlocked
 
 
 class SB3Policy:
-    """An SB3 model's `predict` as a collector policy (sampled actions unless `deterministic`)."""
+    """An SB3 model's `predict` as a collector policy (sampled actions unless `deterministic`).
+
+    A model whose observation space is the `{"image", "unlocked"}` dict of `UnlockedObservation` reads the
+    unlocked achievements from the env's info, which the collector and the real evaluation hand to
+    `observe_infos` before each call (ValueError if they did not)."""
 
     def __init__(self, model, deterministic: bool = False) -> None:
         self.model, self.deterministic = model, deterministic
+        self.reads_unlocked = isinstance(model.observation_space, spaces.Dict)
+        self.unlocked: np.ndarray | None = None  # (N, A) achievement counts of the next observations
+
+    def observe_infos(self, infos: dict) -> None:
+        """Keep `infos["achievements_vector"]` (N, A) for the next call (a no-op for a frames-only model)."""
+        if not self.reads_unlocked:
+            return
+        vector = infos.get("achievements_vector")
+        if vector is None:
+            raise ValueError("SB3Policy: this policy observes the unlocked achievements, but the env's info has no "
+                             "'achievements_vector'")
+        self.unlocked = np.asarray(vector)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.reads_unlocked:
+            if self.unlocked is None or len(self.unlocked) != len(obs):
+                raise ValueError(f"SB3Policy: this policy observes the unlocked achievements; call observe_infos "
+                                 f"with the env's info of these {len(obs)} observations first")
+            obs = with_unlocked(obs, self.unlocked)
         actions, _ = self.model.predict(obs, deterministic=self.deterministic)
         return np.asarray(actions, dtype=np.int64)
 
@@ -71,7 +94,11 @@ def check_discrete_actions(name: str, num_actions: int) -> None:
 
 
 class SB3Agent:
-    """Any SB3 algorithm with `CnnPolicy`, learning in a numpy-mode `DreamVectorEnv` through `SB3VecEnv`."""
+    """Any SB3 algorithm with `CnnPolicy`, learning in a numpy-mode `DreamVectorEnv` through `SB3VecEnv`.
+
+    With `config.dyna.sb3_unlocked_input` (a world model with achievement memory) the dream is wrapped in
+    `UnlockedObservation` and the algorithm gets `MultiInputPolicy`: SB3's CNN on the frame, concatenated
+    with the 22 unlocked flags, so a memoryless policy knows which achievements still pay."""
 
     def __init__(
         self,
@@ -103,7 +130,13 @@ class SB3Agent:
             autoreset_mode=AutoresetMode.SAME_STEP,
             render_mode=None,
         )
-        self.venv = VecMonitor(SB3VecEnv(self.dream))
+        env, policy = self.dream, "CnnPolicy"
+        if dyna.sb3_unlocked_input:
+            if not world_model.config.num_achievements:
+                raise ValueError("sb3_unlocked_input needs a world model with achievement memory "
+                                 "(WorldModelConfig.num_achievements > 0)")
+            env, policy = UnlockedObservation(self.dream, world_model.config.num_achievements), "MultiInputPolicy"
+        self.venv = VecMonitor(SB3VecEnv(env))
         algo = sb3_algorithm(algorithm)
         accepted = inspect.signature(algo.__init__).parameters
         kwargs = {
@@ -112,7 +145,7 @@ class SB3Agent:
             "buffer_size": dyna.sb3_buffer_size,
         }
         kwargs = {k: v for k, v in kwargs.items() if k in accepted}
-        self.model = algo("CnnPolicy", self.venv, device=device, seed=seed, verbose=0, **kwargs)
+        self.model = algo(policy, self.venv, device=device, seed=seed, verbose=0, **kwargs)
         outputs = [] if log_dir is None else [TensorBoardOutputFormat(str(log_dir))]
         self.model.set_logger(Logger(None if log_dir is None else str(log_dir), outputs))
 

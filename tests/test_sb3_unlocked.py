@@ -1,0 +1,121 @@
+"""SB3 agents that observe the unlocked achievements (`DynaConfig.sb3_unlocked_input`): the dream's dict
+observations match its achievement memory (final observations included), real SB3 PPO learns on them, its
+policy reads the flags, and it acts in real Crafter from the env's infos."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from gymnasium.vector import AutoresetMode
+
+from deltasim.checkpoint import load_checkpoint
+from deltasim.data.sampler import SegmentSampler
+from deltasim.data.store import EpisodeStore
+from deltasim.dream.dream_env import DreamVectorEnv
+from deltasim.dream.registration import load_components
+from deltasim.dream.starts import StoreStarts
+from deltasim.dream.unlocked_observation import UnlockedObservation, with_unlocked
+from deltasim.eval.real_eval import evaluate_policy
+
+pytest.importorskip("stable_baselines3")
+
+
+@pytest.fixture(scope="module")
+def memory_ckpt(crafter_store, tmp_path_factory):
+    """A tiny checkpoint whose world model has achievement memory."""
+    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
+
+    out = tmp_path_factory.mktemp("unlocked") / "wm.safetensors"
+    return load_checkpoint(train_world_model(WorldModelStageConfig(
+        data=crafter_store, out=out, preset="tiny", device="cpu", tokenizer_steps=2, world_model_steps=2,
+        eval_every=100, eval_batches=1, eval_rollouts=0, progress=False, achievement_memory=True)))
+
+
+def _starts(ckpt, store) -> StoreStarts:
+    sampler = SegmentSampler(EpisodeStore.open(store), "train", alpha=ckpt.config.sampler.alpha, seed=0)
+    return StoreStarts(sampler, ckpt.config.actor_critic.burn_in)
+
+
+def test_dict_observations_follow_the_dream_memory(memory_ckpt, crafter_store) -> None:
+    components = load_components(memory_ckpt, "cpu")
+    dream = DreamVectorEnv(components.tokenizer, components.world_model, _starts(memory_ckpt, crafter_store),
+                           num_envs=3, horizon=3, autoreset_mode=AutoresetMode.SAME_STEP, render_mode=None)
+    env = UnlockedObservation(dream, 22)
+    assert env.single_observation_space["unlocked"].shape == (22,)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert np.array_equal(obs["unlocked"], (info["achievements_vector"] > 0).astype(np.float32))
+    ended = False
+    for _ in range(3):  # the horizon truncates every dream at step 3: its final observation is a dict too
+        obs, _, terminated, truncated, info = env.step(np.zeros(3, np.int64))
+        assert env.observation_space.contains(obs)
+        assert np.array_equal(obs["unlocked"], info["achievements_vector"] > 0)
+        if (terminated | truncated).any():
+            ended = True
+            final = info["final_obs"]
+            assert set(final) == {"image", "unlocked"} and final["image"].shape == (3, 64, 64, 3)
+            assert np.array_equal(final["unlocked"], info["final_info"]["achievements_vector"] > 0)
+    assert ended
+    memoryless = load_components(load_checkpoint(_memoryless_path(memory_ckpt, crafter_store)), "cpu")
+    plain = DreamVectorEnv(memoryless.tokenizer, memoryless.world_model, _starts(memory_ckpt, crafter_store),
+                           num_envs=2, horizon=3, render_mode=None)
+    with pytest.raises(ValueError, match="no 'achievements_vector'"):
+        UnlockedObservation(plain, 22).reset(seed=0)
+    with pytest.raises(ValueError, match=r"must be \(N, A\) for 2 frames"):
+        with_unlocked(np.zeros((2, 64, 64, 3), np.uint8), np.zeros((3, 22)))
+
+
+def _memoryless_path(ckpt, store):
+    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
+
+    out = ckpt.path.parent / "memoryless.safetensors"
+    if not out.exists():
+        train_world_model(WorldModelStageConfig(data=store, out=out, preset="tiny", device="cpu", tokenizer_steps=1,
+                                                world_model_steps=1, eval_every=100, eval_batches=1, eval_rollouts=0,
+                                                progress=False))
+    return out
+
+
+def test_ppo_learns_on_the_flags_and_acts_in_real_crafter(memory_ckpt, crafter_store) -> None:
+    from deltasim.training.sb3_agent import SB3Agent
+
+    config = dataclasses.replace(memory_ckpt.config, dyna=dataclasses.replace(memory_ckpt.config.dyna,
+                                                                            sb3_unlocked_input=True))
+    components = load_components(memory_ckpt, "cpu")
+    agent = SB3Agent("PPO", config, components.tokenizer, components.world_model, _starts(memory_ckpt, crafter_store),
+                     "cpu", seed=0)
+    assert type(agent.model.policy).__name__ == "MultiInputActorCriticPolicy"
+    before = [p.detach().clone() for p in agent.model.policy.parameters()]
+    metrics = agent.train_in_dream(update_counts=False)
+    assert metrics["timesteps"] >= config.dyna.sb3_steps_per_epoch
+    assert any(not torch.equal(a, b) for a, b in zip(before, agent.model.policy.parameters(), strict=True))
+
+    frames = np.random.default_rng(0).integers(0, 256, (4, 64, 64, 3), dtype=np.uint8)
+    probs = []
+    for flags in (np.zeros((4, 22)), np.ones((4, 22))):
+        obs, _ = agent.model.policy.obs_to_tensor(with_unlocked(frames, flags))
+        probs.append(agent.model.policy.get_distribution(obs).distribution.probs)
+    assert (probs[0] - probs[1]).abs().max() > 1e-4  # the policy reads the unlocked flags
+
+    policy = agent.policy(2)
+    with pytest.raises(ValueError, match="call observe_infos"):
+        policy(frames[:2])
+    with pytest.raises(ValueError, match="no 'achievements_vector'"):
+        policy.observe_infos({})
+    result = evaluate_policy(policy, "crafter", num_envs=2, num_episodes=2, seed=5, length=20)
+    assert result.summary.n_episodes == 2 and all(length == 20 for length in result.lengths)
+
+
+def test_the_loop_option_needs_achievement_memory(memory_ckpt, crafter_store, tmp_path) -> None:
+    from deltasim.training.sb3_agent import SB3Agent
+
+    memoryless = load_checkpoint(_memoryless_path(memory_ckpt, crafter_store))
+    config = dataclasses.replace(memoryless.config, dyna=dataclasses.replace(memoryless.config.dyna,
+                                                                           sb3_unlocked_input=True))
+    components = load_components(memoryless, "cpu")
+    with pytest.raises(ValueError, match="needs a world model with achievement memory"):
+        SB3Agent("PPO", config, components.tokenizer, components.world_model, _starts(memoryless, crafter_store),
+                 "cpu")
