@@ -52,6 +52,8 @@ def main() -> None:
                         help="dream episodes start only in the newest N episodes of --store (0: all)")
     parser.add_argument("--gain-floor", type=float, default=None,
                         help="override the checkpoint's world_model.imagined_gain_floor")
+    parser.add_argument("--ent-coef", type=float, default=None,
+                        help="the algorithm's entropy bonus (DynaConfig.sb3_entropy_coef; default: SB3's, 0 for PPO)")
     parser.add_argument("--unlocked-input", action="store_true",
                         help="the policy also observes the unlocked achievements (DynaConfig.sb3_unlocked_input: "
                              "MultiInputPolicy; needs a world model with achievement memory)")
@@ -66,6 +68,7 @@ def main() -> None:
         components.world_model.set_gain_floor(args.gain_floor)
     config = ckpt.config
     config.dyna.sb3_unlocked_input = args.unlocked_input
+    config.dyna.sb3_entropy_coef = args.ent_coef
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
     starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
@@ -91,7 +94,7 @@ def main() -> None:
         "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
         "ckpt": str(args.ckpt), "store": str(args.store), "starts_newest": args.starts_newest,
         "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
-        "num_envs": config.dyna.sb3_num_envs, "unlocked_input": args.unlocked_input, "curve": curve,
+        "num_envs": config.dyna.sb3_num_envs, "unlocked_input": args.unlocked_input, "ent_coef": float(agent.model.ent_coef), "curve": curve,
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
     }

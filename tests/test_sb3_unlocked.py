@@ -119,3 +119,25 @@ def test_the_loop_option_needs_achievement_memory(memory_ckpt, crafter_store, tm
     with pytest.raises(ValueError, match="needs a world model with achievement memory"):
         SB3Agent("PPO", config, components.tokenizer, components.world_model, _starts(memoryless, crafter_store),
                  "cpu")
+
+
+def test_the_entropy_bonus_reaches_the_algorithm(memory_ckpt, crafter_store, tmp_path) -> None:
+    from deltasim.training.run_config import TrainAgentConfig, resolve_run
+    from deltasim.training.sb3_agent import SB3Agent
+
+    _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "r", agent="sb3:PPO",
+                                                   sb3_ent_coef=0.02))
+    assert config.dyna.sb3_entropy_coef == 0.02
+    with pytest.raises(ValueError, match="--sb3-ent-coef must be >= 0"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "q", agent="sb3:PPO", sb3_ent_coef=-1.0))
+    components = load_components(memory_ckpt, "cpu")
+    starts = _starts(memory_ckpt, crafter_store)
+    for algo, coef in (("PPO", 0.02), ("DQN", 0.02)):
+        dyna = dataclasses.replace(memory_ckpt.config.dyna, sb3_entropy_coef=coef)
+        cfg = dataclasses.replace(memory_ckpt.config, dyna=dyna)
+        if algo == "DQN":
+            with pytest.raises(ValueError, match="sb3:DQN takes no ent_coef"):
+                SB3Agent(algo, cfg, components.tokenizer, components.world_model, starts, "cpu")
+        else:
+            agent = SB3Agent(algo, cfg, components.tokenizer, components.world_model, starts, "cpu")
+            assert agent.model.ent_coef == coef

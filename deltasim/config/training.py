@@ -167,6 +167,9 @@ class DynaConfig:
     """Replay-buffer size of off-policy SB3 algorithms (DQN): 64x64x3 frames take 12 kB each, twice."""
     sb3_dream_horizon: int = 100
     """Dream episodes of an SB3 agent are truncated after this many steps."""
+    sb3_entropy_coef: float | None = None
+    """`ent_coef` of SB3 algorithms that take one (PPO, A2C): the policy's entropy bonus (None: the algorithm's
+    default, 0.0 for PPO)."""
     sb3_unlocked_input: bool = False
     """Beyond the paper: an SB3 agent also observes the achievements its episode has unlocked so far
     (`{"image", "unlocked"}` observations, `MultiInputPolicy`; needs a world model with achievement memory)."""

@@ -83,6 +83,9 @@ class TrainAgentConfig:
     next to it (`DynaConfig.fight_prob`, `deltasim.data.zombie_fights`; presets: 0); at most 1."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
+    sb3_ent_coef: float | None = None
+    """Agent override for `sb3:<Algorithm>` agents that take one: SB3's `ent_coef`, the entropy bonus
+    (`DynaConfig.sb3_entropy_coef`; presets: the algorithm's default, 0 for PPO)."""
     agent_starts_newest: int | None = None
     """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
     (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
@@ -141,6 +144,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "collect_burst_rate": ("dyna", "burst_rate", 0),
     "collect_fight_prob": ("dyna", "fight_prob", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
+    "sb3_ent_coef": ("dyna", "sb3_entropy_coef", 0),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "agent_late_fraction": ("actor_critic", "late_start_fraction", 0),
     "agent_late_from": ("actor_critic", "late_start_step", 1),

@@ -144,6 +144,10 @@ class SB3Agent:
             "batch_size": dyna.sb3_batch_size,
             "buffer_size": dyna.sb3_buffer_size,
         }
+        if dyna.sb3_entropy_coef is not None:
+            if "ent_coef" not in accepted:
+                raise ValueError(f"sb3_entropy_coef: sb3:{algorithm} takes no ent_coef")
+            kwargs["ent_coef"] = dyna.sb3_entropy_coef
         kwargs = {k: v for k, v in kwargs.items() if k in accepted}
         self.model = algo(policy, self.venv, device=device, seed=seed, verbose=0, **kwargs)
         outputs = [] if log_dir is None else [TensorBoardOutputFormat(str(log_dir))]
