@@ -251,15 +251,17 @@ def test_sigkill_mid_epoch_then_resume(tmp_path):
 def test_sb3_ppo_agent_loop(tmp_path, unlocked):
     pytest.importorskip("stable_baselines3")
     run_dir = tmp_path / "run"
+    epochs = 2 if unlocked else 1  # epoch 2 collects with the SB3 policy, which reads the collector's infos
     options = TrainAgentConfig(
-        run_dir=run_dir, preset="tiny", agent="sb3:PPO", device="cpu", epochs=1, progress=False,
+        run_dir=run_dir, preset="tiny", agent="sb3:PPO", device="cpu", epochs=epochs, progress=False,
         achievement_memory=unlocked, agent_unlocked_input=unlocked,
     )
     loop = DynaLoop(options)
     loop.run()
+    dyna = make_config("tiny").dyna
+    assert loop.store.num_frames("train") == dyna.collect_steps_first_epoch + (epochs - 1) * dyna.collect_steps_per_epoch
     policy_class = type(loop.agent.model.policy).__name__
     assert policy_class == ("MultiInputActorCriticPolicy" if unlocked else "ActorCriticCnnPolicy")
-    dyna = make_config("tiny").dyna
     timesteps = loop.agent.model.num_timesteps
     assert timesteps >= dyna.sb3_steps_per_epoch
     report = json.loads((run_dir / "eval" / "epoch_0001.json").read_text())
