@@ -8,7 +8,7 @@ other defaults) for 30 000 imagined steps in 50-step dream episodes and scores i
 1234. Here the same PPO learns from 30 000 real Crafter steps instead (8 train worlds from seed 100 + SEED,
 whole episodes), and is scored by the same `agent_eval.score`. If this scores like the dream runs, the budget
 limits SB3 PPO; if it scores clearly higher, the dream does. Writes
-`benchmarks/results/ppo_real_session24_seed{SEED}.json`.
+`benchmarks/results/ppo_real_session24_seed{SEED}.json` (`..._seed{SEED}_{STEPS}.json` for other `--steps`).
 """
 
 from __future__ import annotations
@@ -54,7 +54,8 @@ def main() -> None:
               **score(lambda obs: model.predict(obs, deterministic=False)[0], "crafter", args.episodes, envs=8,
                       seed=1234)}
     print(json.dumps(result), flush=True)
-    out = BENCH / "results" / f"ppo_real_session24_seed{args.seed}.json"
+    steps = "" if args.steps == 30_000 else f"_{args.steps}"
+    out = BENCH / "results" / f"ppo_real_session24_seed{args.seed}{steps}.json"
     out.write_text(json.dumps(result, indent=1))
 
 
