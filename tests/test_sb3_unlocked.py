@@ -39,7 +39,7 @@ def _starts(ckpt, store) -> StoreStarts:
     return StoreStarts(sampler, ckpt.config.actor_critic.burn_in)
 
 
-def test_dict_observations_follow_the_dream_memory(memory_ckpt, crafter_store) -> None:
+def test_dict_observations_follow_the_dream_memory(memory_ckpt, tiny_ckpt, crafter_store) -> None:
     components = load_components(memory_ckpt, "cpu")
     dream = DreamVectorEnv(components.tokenizer, components.world_model, _starts(memory_ckpt, crafter_store),
                            num_envs=3, horizon=3, autoreset_mode=AutoresetMode.SAME_STEP, render_mode=None)
@@ -59,24 +59,13 @@ def test_dict_observations_follow_the_dream_memory(memory_ckpt, crafter_store) -
             assert set(final) == {"image", "unlocked"} and final["image"].shape == (3, 64, 64, 3)
             assert np.array_equal(final["unlocked"], info["final_info"]["achievements_vector"] > 0)
     assert ended
-    memoryless = load_components(load_checkpoint(_memoryless_path(memory_ckpt, crafter_store)), "cpu")
+    memoryless = load_components(load_checkpoint(tiny_ckpt), "cpu")  # conftest's: no achievement memory
     plain = DreamVectorEnv(memoryless.tokenizer, memoryless.world_model, _starts(memory_ckpt, crafter_store),
                            num_envs=2, horizon=3, render_mode=None)
     with pytest.raises(ValueError, match="no 'achievements_vector'"):
         UnlockedObservation(plain, 22).reset(seed=0)
     with pytest.raises(ValueError, match=r"must be \(N, A\) for 2 frames"):
         with_unlocked(np.zeros((2, 64, 64, 3), np.uint8), np.zeros((3, 22)))
-
-
-def _memoryless_path(ckpt, store):
-    from deltasim.training.world_model_stage import WorldModelStageConfig, train_world_model
-
-    out = ckpt.path.parent / "memoryless.safetensors"
-    if not out.exists():
-        train_world_model(WorldModelStageConfig(data=store, out=out, preset="tiny", device="cpu", tokenizer_steps=1,
-                                                world_model_steps=1, eval_every=100, eval_batches=1, eval_rollouts=0,
-                                                progress=False))
-    return out
 
 
 def test_ppo_learns_on_the_flags_and_acts_in_real_crafter(memory_ckpt, crafter_store) -> None:
@@ -109,10 +98,10 @@ def test_ppo_learns_on_the_flags_and_acts_in_real_crafter(memory_ckpt, crafter_s
     assert result.summary.n_episodes == 2 and all(length == 20 for length in result.lengths)
 
 
-def test_the_loop_option_needs_achievement_memory(memory_ckpt, crafter_store, tmp_path) -> None:
+def test_the_loop_option_needs_achievement_memory(tiny_ckpt, crafter_store) -> None:
     from deltasim.training.sb3_agent import SB3Agent
 
-    memoryless = load_checkpoint(_memoryless_path(memory_ckpt, crafter_store))
+    memoryless = load_checkpoint(tiny_ckpt)
     config = dataclasses.replace(memoryless.config, dyna=dataclasses.replace(memoryless.config.dyna,
                                                                            sb3_unlocked_input=True))
     components = load_components(memoryless, "cpu")

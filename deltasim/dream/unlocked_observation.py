@@ -14,9 +14,10 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-import torch
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
+
+from deltasim.dream.sb3_conversions import to_numpy
 
 IMAGE_KEY, UNLOCKED_KEY = "image", "unlocked"
 
@@ -29,16 +30,12 @@ def unlocked_space(image_space: spaces.Box, num_achievements: int) -> spaces.Dic
     return spaces.Dict({IMAGE_KEY: image_space, UNLOCKED_KEY: unlocked})
 
 
-def _numpy(value: Any) -> np.ndarray:
-    return value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
-
-
 def with_unlocked(frames: Any, achievements_vector: Any) -> dict[str, np.ndarray]:
     """`{"image": frames (N, 64, 64, 3), "unlocked": (N, A) float32, 1 where the count is > 0}`.
 
     `achievements_vector` is an info's `(N, A)` achievement counts (or 0/1 flags); ValueError if its rows do
     not match the frames'."""
-    frames, vector = _numpy(frames), _numpy(achievements_vector)
+    frames, vector = np.asarray(to_numpy(frames)), np.asarray(to_numpy(achievements_vector))
     if vector.ndim != 2 or vector.shape[0] != frames.shape[0]:
         raise ValueError(f"achievements_vector must be (N, A) for {frames.shape[0]} frames, got shape {vector.shape}")
     return {IMAGE_KEY: frames, UNLOCKED_KEY: (vector > 0).astype(np.float32)}
