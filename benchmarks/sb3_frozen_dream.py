@@ -30,7 +30,7 @@ from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.dream.registration import load_components
 from deltasim.dream.starts import StoreStarts
-from deltasim.training.sb3_agent import SB3Agent
+from deltasim.training.sb3_agent import SB3Agent, imagined_unlock_rates
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -54,12 +54,17 @@ def main() -> None:
                         help="override the checkpoint's world_model.imagined_gain_floor")
     parser.add_argument("--ent-coef", type=float, default=None,
                         help="the algorithm's entropy bonus (DynaConfig.sb3_entropy_coef; default: SB3's, 0 for PPO)")
+    parser.add_argument("--dream-horizon", type=int, default=None,
+                        help="imagined steps before a dream episode is cut and restarted from a real start "
+                             "(DynaConfig.sb3_dream_horizon; default: the checkpoint's preset)")
     parser.add_argument("--unlocked-input", action="store_true",
                         help="the policy also observes the unlocked achievements (DynaConfig.sb3_unlocked_input: "
                              "MultiInputPolicy; needs a world model with achievement memory)")
     args = parser.parse_args()
     if args.steps < 1 or args.episodes < 1 or args.curve_every < 0 or args.starts_newest < 0:
         parser.error("--steps and --episodes must be >= 1, --curve-every and --starts-newest >= 0")
+    if args.dream_horizon is not None and args.dream_horizon < 1:
+        parser.error("--dream-horizon must be >= 1")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     ckpt = load_checkpoint(args.ckpt)
@@ -69,16 +74,18 @@ def main() -> None:
     config = ckpt.config
     config.dyna.sb3_unlocked_input = args.unlocked_input
     config.dyna.sb3_entropy_coef = args.ent_coef
+    if args.dream_horizon is not None:
+        config.dyna.sb3_dream_horizon = args.dream_horizon
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
     starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
     chunk = args.curve_every or args.steps
-    curve, train_s, imagined = [], 0.0, None
+    curve, train_s, imagined, paid = [], 0.0, None, {}
 
     def point() -> None:
         real = score(agent.policy(8), "crafter", args.curve_episodes, envs=8, seed=4321)
         curve.append({"imagined_steps": agent.steps, "crafter_score": real["crafter_score"],
-                      "mean_return": real["mean_return"], "imagined_return": imagined, "train_s": round(train_s, 1)})
+                      "mean_return": real["mean_return"], "imagined_return": imagined, "train_s": round(train_s, 1), "imagined_unlocks_per_1k": paid})
         print(json.dumps(curve[-1]), flush=True)
 
     if args.curve_every:
@@ -86,7 +93,9 @@ def main() -> None:
     while agent.steps < args.steps:
         agent.steps_per_epoch = min(chunk, args.steps - agent.steps)
         start = time.perf_counter()
-        imagined = agent.train_in_dream(update_counts=False).get("imagined_return")
+        metrics = agent.train_in_dream(update_counts=False)
+        imagined = metrics.get("imagined_return")
+        paid = {k.split("/", 1)[1]: round(v, 3) for k, v in metrics.items() if k.startswith("imagined_unlocks_per_1k/")}
         train_s += time.perf_counter() - start
         if args.curve_every:
             point()
@@ -95,6 +104,8 @@ def main() -> None:
         "ckpt": str(args.ckpt), "store": str(args.store), "starts_newest": args.starts_newest,
         "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
         "num_envs": config.dyna.sb3_num_envs, "unlocked_input": args.unlocked_input, "ent_coef": float(agent.model.ent_coef), "curve": curve,
+        "imagined_unlocks_per_1k": {k.split("/", 1)[1]: v for k, v in imagined_unlock_rates(
+            agent.dream.dream.paid_unlocks, agent.dream.dream.imagined_steps).items()},
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
         "deltasim": deltasim.__file__,
     }

@@ -130,3 +130,39 @@ def test_the_entropy_bonus_reaches_the_algorithm(memory_ckpt, crafter_store, tmp
         else:
             agent = SB3Agent(algo, cfg, components.tokenizer, components.world_model, starts, "cpu")
             assert agent.model.ent_coef == coef
+
+
+def test_the_dream_counts_what_it_pays(memory_ckpt, crafter_store) -> None:
+    """`BatchedImagination.paid_unlocks` sums every step's sampled unlocks; `imagined_unlock_rates` turns them
+    into unlocks per 1 000 imagined steps; SB3Agent reports them per training call."""
+    from deltasim.training.sb3_agent import SB3Agent, imagined_unlock_rates
+
+    components = load_components(memory_ckpt, "cpu")
+    with torch.no_grad():  # make unlocks common, so the count is not trivially zero
+        components.world_model.head_unlocks[-1].bias.fill_(-1.0)
+    dream = DreamVectorEnv(components.tokenizer, components.world_model, _starts(memory_ckpt, crafter_store),
+                           num_envs=3, horizon=100, autoreset_mode=AutoresetMode.DISABLED, render_mode=None)
+    dream.reset(seed=0)
+    imagination = dream.dream
+    assert imagination.imagined_steps == 0 and int(imagination.paid_unlocks.sum()) == 0
+    summed = torch.zeros(22, dtype=torch.long)
+    for _ in range(6):
+        dream.step(np.zeros(3, np.int64))
+        summed += imagination.last_unlocks.sum(0)
+    assert imagination.imagined_steps == 18
+    assert torch.equal(imagination.paid_unlocks, summed) and int(summed.sum()) > 0
+
+    wood = 6  # ACHIEVEMENTS is sorted: collect_coal, collect_diamond, collect_drink, collect_iron, collect_sapling,
+    paid = torch.zeros(22, dtype=torch.long)  # collect_stone, collect_wood, ...
+    paid[wood] = 2
+    assert imagined_unlock_rates(paid, 500) == {"imagined_unlocks_per_1k/collect_wood": 4.0}
+    assert imagined_unlock_rates(paid, 0) == {} and imagined_unlock_rates(torch.zeros(0), 10) == {}
+    with pytest.raises(ValueError, match="expected 22 unlock counts"):
+        imagined_unlock_rates(torch.zeros(5), 10)
+
+    agent = SB3Agent("PPO", memory_ckpt.config, components.tokenizer, components.world_model,
+                     _starts(memory_ckpt, crafter_store), "cpu", seed=0)
+    metrics = agent.train_in_dream(update_counts=False)
+    rates = {k: v for k, v in metrics.items() if k.startswith("imagined_unlocks_per_1k/")}
+    assert rates == imagined_unlock_rates(agent.dream.dream.paid_unlocks, agent.dream.dream.imagined_steps)
+    assert rates and agent.dream.dream.imagined_steps >= metrics["timesteps"]

@@ -114,6 +114,9 @@ class BatchedImagination:
         self.unlocked = torch.zeros(num_rows, self.num_achievements, dtype=torch.bool, device=device)
         """(N, A) achievements each row's episode has unlocked (achievement memory; A = 0 without)."""
         self.last_unlocks = torch.zeros_like(self.unlocked)  # (N, A) what the last step unlocked
+        self.paid_unlocks = torch.zeros(self.num_achievements, dtype=torch.long, device=device)
+        """(A,) imagined unlocks paid by every step so far, summed over rows (what the dream paid for)."""
+        self.imagined_steps = 0  # row-steps so far (num_rows per step)
         self.frames = torch.zeros(num_rows, 3, 64, 64, device=device)  # current x_t per row
         self.iembs = None if embed_dim is None else torch.zeros(num_rows, embed_dim, device=device)  # I_t
         self.pending_tokens = torch.zeros(num_rows, dtype=torch.long, device=device)  # z^K of the last block
@@ -191,6 +194,8 @@ class BatchedImagination:
             self.last_unlocks = wm.imagined_unlocks(out.logits_unlocks, self.unlocked, generator)  # (N, A)
             rewards = rewards + self.last_unlocks.sum(-1).to(rewards.dtype)
             self.unlocked = self.unlocked | self.last_unlocks
+            self.paid_unlocks += self.last_unlocks.sum(0)
+        self.imagined_steps += self.num_rows
         terminated = wm.imagined_terminations(out.logits_ends, generator)  # (N,)
         sample = sample_categorical
         if random_tokens:

@@ -53,6 +53,19 @@ class SB3Policy:
         return np.asarray(actions, dtype=np.int64)
 
 
+def imagined_unlock_rates(paid: torch.Tensor, steps: int) -> dict[str, float]:
+    """`imagined_unlocks_per_1k/<achievement>`: unlocks `paid` (A,) per 1 000 of `steps` imagined steps, for
+    the achievements paid at least once (none for a dream without achievement memory or no steps)."""
+    from deltasim.eval.crafter_score import ACHIEVEMENTS
+
+    if steps <= 0 or paid.numel() == 0:
+        return {}
+    if paid.numel() != len(ACHIEVEMENTS):
+        raise ValueError(f"expected {len(ACHIEVEMENTS)} unlock counts, got {paid.numel()}")
+    rates = (paid.double().cpu() * 1000.0 / steps).tolist()
+    return {f"imagined_unlocks_per_1k/{name}": rate for name, rate in zip(ACHIEVEMENTS, rates, strict=True) if rate > 0}
+
+
 def sb3_algorithm(name: str):
     """`stable_baselines3.<name>` (e.g. PPO, A2C, DQN); ValueError naming the known algorithms otherwise."""
     import stable_baselines3
@@ -154,7 +167,13 @@ class SB3Agent:
         self.model.set_logger(Logger(None if log_dir is None else str(log_dir), outputs))
 
     def train_in_dream(self, update_counts: bool) -> dict[str, float]:
-        """`steps_per_epoch` imagined steps of `model.learn`, dream episodes restarted from fresh real starts."""
+        """`steps_per_epoch` imagined steps of `model.learn`, dream episodes restarted from fresh real starts.
+
+        Metrics: timesteps, the mean imagined return and length of SB3's recent episodes, and what the dream
+        paid in this call: imagined unlocks per 1 000 imagined steps by achievement
+        (`imagined_unlocks_per_1k/<name>`, the achievements paid at least once)."""
+        imagination = self.dream.dream
+        paid_before, steps_before = imagination.paid_unlocks.clone(), imagination.imagined_steps
         self.starts.update_counts = update_counts
         self.model._last_obs = None  # SB3 resets the env on the next learn(): starts from the current model
         with warnings.catch_warnings():
@@ -166,6 +185,8 @@ class SB3Agent:
         if episodes:
             metrics["imagined_return"] = float(np.mean([e["r"] for e in episodes]))
             metrics["imagined_length"] = float(np.mean([e["l"] for e in episodes]))
+        metrics.update(imagined_unlock_rates(imagination.paid_unlocks - paid_before,
+                                             imagination.imagined_steps - steps_before))
         return metrics
 
     def policy(self, num_envs: int, temperature: float = 1.0, seed: int = 0) -> SB3Policy:
