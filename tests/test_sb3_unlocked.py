@@ -110,13 +110,18 @@ def test_the_loop_option_needs_achievement_memory(tiny_ckpt, crafter_store) -> N
                  "cpu")
 
 
-def test_the_entropy_bonus_reaches_the_algorithm(memory_ckpt, crafter_store, tmp_path) -> None:
+def test_the_entropy_bonus_and_dream_horizon_reach_the_agent(memory_ckpt, crafter_store, tmp_path) -> None:
     from deltasim.training.run_config import TrainAgentConfig, resolve_run
     from deltasim.training.sb3_agent import SB3Agent
 
     _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "r", agent="sb3:PPO",
                                                    sb3_ent_coef=0.02))
     assert config.dyna.sb3_entropy_coef == 0.02
+    _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "h", agent="sb3:PPO",
+                                                   sb3_dream_horizon=5))
+    assert config.dyna.sb3_dream_horizon == 5
+    with pytest.raises(ValueError, match="--sb3-dream-horizon must be >= 1"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "g", agent="sb3:PPO", sb3_dream_horizon=0))
     with pytest.raises(ValueError, match="--sb3-ent-coef must be >= 0"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "q", agent="sb3:PPO", sb3_ent_coef=-1.0))
     components = load_components(memory_ckpt, "cpu")

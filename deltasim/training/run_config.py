@@ -86,6 +86,9 @@ class TrainAgentConfig:
     sb3_ent_coef: float | None = None
     """Agent override for `sb3:<Algorithm>` agents that take one: SB3's `ent_coef`, the entropy bonus
     (`DynaConfig.sb3_entropy_coef`; presets: the algorithm's default, 0 for PPO)."""
+    sb3_dream_horizon: int | None = None
+    """Agent override for `sb3:<Algorithm>` agents: imagined steps before a dream episode is cut (truncated)
+    and restarted from a fresh real start (`DynaConfig.sb3_dream_horizon`; presets: cpu 50, tiny 8)."""
     agent_starts_newest: int | None = None
     """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
     (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
@@ -145,6 +148,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "collect_fight_prob": ("dyna", "fight_prob", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "sb3_ent_coef": ("dyna", "sb3_entropy_coef", 0),
+    "sb3_dream_horizon": ("dyna", "sb3_dream_horizon", 1),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "agent_late_fraction": ("actor_critic", "late_start_fraction", 0),
     "agent_late_from": ("actor_critic", "late_start_step", 1),
