@@ -80,12 +80,14 @@ def main() -> None:
     starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
     chunk = args.curve_every or args.steps
-    curve, train_s, imagined, paid = [], 0.0, None, {}
+    curve, train_s, imagined, entropy, paid = [], 0.0, None, None, {}
 
     def point() -> None:
-        real = score(agent.policy(8), "crafter", args.curve_episodes, envs=8, seed=4321)
+        with torch.random.fork_rng():  # the policy's sampling in the real game leaves training's random draws alone
+            real = score(agent.policy(8), "crafter", args.curve_episodes, envs=8, seed=4321)
         curve.append({"imagined_steps": agent.steps, "crafter_score": real["crafter_score"],
-                      "mean_return": real["mean_return"], "imagined_return": imagined, "train_s": round(train_s, 1), "imagined_unlocks_per_1k": paid})
+                      "mean_return": real["mean_return"], "imagined_return": imagined, "train_s": round(train_s, 1),
+                      "policy_entropy": entropy, "imagined_unlocks_per_1k": paid})
         print(json.dumps(curve[-1]), flush=True)
 
     if args.curve_every:
@@ -94,7 +96,7 @@ def main() -> None:
         agent.steps_per_epoch = min(chunk, args.steps - agent.steps)
         start = time.perf_counter()
         metrics = agent.train_in_dream(update_counts=False)
-        imagined = metrics.get("imagined_return")
+        imagined, entropy = metrics.get("imagined_return"), metrics.get("policy_entropy")
         paid = {k.split("/", 1)[1]: round(v, 3) for k, v in metrics.items() if k.startswith("imagined_unlocks_per_1k/")}
         train_s += time.perf_counter() - start
         if args.curve_every:

@@ -171,3 +171,4 @@ def test_the_dream_counts_what_it_pays(memory_ckpt, crafter_store) -> None:
     rates = {k: v for k, v in metrics.items() if k.startswith("imagined_unlocks_per_1k/")}
     assert rates == imagined_unlock_rates(agent.dream.dream.paid_unlocks, agent.dream.dream.imagined_steps)
     assert rates and agent.dream.dream.imagined_steps >= metrics["timesteps"]
+    assert 0.0 < metrics["policy_entropy"] <= np.log(agent.dream.single_action_space.n) + 1e-6  # nats

@@ -169,7 +169,8 @@ class SB3Agent:
     def train_in_dream(self, update_counts: bool) -> dict[str, float]:
         """`steps_per_epoch` imagined steps of `model.learn`, dream episodes restarted from fresh real starts.
 
-        Metrics: timesteps, the mean imagined return and length of SB3's recent episodes, and what the dream
+        Metrics: timesteps, the mean imagined return and length of SB3's recent episodes, the policy entropy of
+        the last update (algorithms that log one, e.g. PPO, A2C), and what the dream
         paid in this call: imagined unlocks per 1 000 imagined steps by achievement
         (`imagined_unlocks_per_1k/<name>`, the achievements paid at least once)."""
         imagination = self.dream.dream
@@ -185,6 +186,9 @@ class SB3Agent:
         if episodes:
             metrics["imagined_return"] = float(np.mean([e["r"] for e in episodes]))
             metrics["imagined_length"] = float(np.mean([e["l"] for e in episodes]))
+        entropy_loss = self.model.logger.name_to_value.get("train/entropy_loss")  # the last update's, if any
+        if entropy_loss is not None:
+            metrics["policy_entropy"] = -float(entropy_loss)  # nats: SB3 logs the negative mean entropy
         metrics.update(imagined_unlock_rates(imagination.paid_unlocks - paid_before,
                                              imagination.imagined_steps - steps_before))
         return metrics
