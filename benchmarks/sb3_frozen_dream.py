@@ -57,14 +57,19 @@ def main() -> None:
     parser.add_argument("--dream-horizon", type=int, default=None,
                         help="imagined steps before a dream episode is cut and restarted from a real start "
                              "(DynaConfig.sb3_dream_horizon; default: the checkpoint's preset)")
+    parser.add_argument("--n-steps", type=int, default=None,
+                        help="on-policy algorithms: steps per env between updates (DynaConfig.sb3_n_steps; default: preset)")
+    parser.add_argument("--batch-size", type=int, default=None,
+                        help="SB3 minibatch size (DynaConfig.sb3_batch_size; default: preset)")
     parser.add_argument("--unlocked-input", action="store_true",
                         help="the policy also observes the unlocked achievements (DynaConfig.sb3_unlocked_input: "
                              "MultiInputPolicy; needs a world model with achievement memory)")
     args = parser.parse_args()
     if args.steps < 1 or args.episodes < 1 or args.curve_every < 0 or args.starts_newest < 0:
         parser.error("--steps and --episodes must be >= 1, --curve-every and --starts-newest >= 0")
-    if args.dream_horizon is not None and args.dream_horizon < 1:
-        parser.error("--dream-horizon must be >= 1")
+    for name in ("dream_horizon", "n_steps", "batch_size"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     ckpt = load_checkpoint(args.ckpt)
@@ -74,8 +79,9 @@ def main() -> None:
     config = ckpt.config
     config.dyna.sb3_unlocked_input = args.unlocked_input
     config.dyna.sb3_entropy_coef = args.ent_coef
-    if args.dream_horizon is not None:
-        config.dyna.sb3_dream_horizon = args.dream_horizon
+    for name in ("dream_horizon", "n_steps", "batch_size"):
+        if getattr(args, name) is not None:
+            setattr(config.dyna, f"sb3_{name}", getattr(args, name))
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
     starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
@@ -105,7 +111,8 @@ def main() -> None:
         "algo": args.algo, "seed": args.seed, "imagined_steps": agent.steps, "train_s": train_s,
         "ckpt": str(args.ckpt), "store": str(args.store), "starts_newest": args.starts_newest,
         "gain_floor": components.world_model.config.imagined_gain_floor, "dream_horizon": config.dyna.sb3_dream_horizon,
-        "num_envs": config.dyna.sb3_num_envs, "unlocked_input": args.unlocked_input, "ent_coef": float(agent.model.ent_coef), "curve": curve,
+        "num_envs": config.dyna.sb3_num_envs,
+        "n_steps": config.dyna.sb3_n_steps, "batch_size": config.dyna.sb3_batch_size, "unlocked_input": args.unlocked_input, "ent_coef": float(agent.model.ent_coef), "curve": curve,
         "imagined_unlocks_per_1k": {k.split("/", 1)[1]: v for k, v in imagined_unlock_rates(
             agent.dream.dream.paid_unlocks, agent.dream.dream.imagined_steps).items()},
         **score(agent.policy(8), "crafter", args.episodes, envs=8, seed=1234),
