@@ -18,18 +18,20 @@ SHORT = {"collect_wood": "wood", "collect_drink": "drink", "place_table": "table
 
 
 def main() -> None:
-    print("| horizon | seed | imagined steps | real score, 96 episodes | curve (32 episodes, every 15k) | "
+    print("| horizon | entropy bonus | steps x envs per update, batch | seed | imagined steps | real score, 96 episodes | curve (32 episodes, every 15k) | "
           "real success %: " + " / ".join(SHORT[a] for a in SHOWN) + " | dream paid per 1k steps, last 15k: "
           + " / ".join(SHORT[a] for a in SHOWN) + " |")
-    print("|---" * 7 + "|")
-    for path in sorted(RESULTS.glob("sb3_frozen_dream_session25_h*_seed*_*.json")):
-        r = json.loads(path.read_text())
+    print("|---" * 9 + "|")
+    runs = [json.loads(p.read_text()) for p in RESULTS.glob("sb3_frozen_dream_session25_h*_seed*_*.json")]
+    runs.sort(key=lambda r: (r["dream_horizon"], r["ent_coef"], r.get("n_steps", 32), r["seed"], r["imagined_steps"]))
+    for r in runs:
         lo, hi = r["crafter_score_ci95"]
         curve = ", ".join(f"{c['crafter_score']:.2f}" for c in r["curve"])
         real = " / ".join(f"{r['success_rates_percent'][a]:.0f}" for a in SHOWN)
         paid = r["curve"][-1]["imagined_unlocks_per_1k"] if r["curve"] else {}
         dream = " / ".join(f"{paid.get(a, 0.0):.1f}" for a in SHOWN)
-        print(f"| {r['dream_horizon']} | {r['seed']} | {r['imagined_steps']} | {r['crafter_score']:.2f} "
+        rollout = f"{r.get('n_steps', 32)} x {r['num_envs']}, {r.get('batch_size', 64)}"
+        print(f"| {r['dream_horizon']} | {r['ent_coef']:g} | {rollout} | {r['seed']} | {r['imagined_steps']} | {r['crafter_score']:.2f} "
               f"[{lo:.2f}, {hi:.2f}] | {curve} | {real} | {dream} |")
 
 
