@@ -8,5 +8,6 @@ bash $s/sb3_horizon.sh 15 0 1 60000 & bash $s/sb3_horizon.sh 50 0 1 60000; wait
 bash $s/sb3_horizon.sh 15 0 1 120000 & bash $s/sb3_horizon.sh 15 1 1 120000; wait
 bash $s/sb3_horizon_entropy.sh 15 0.01 0 1 90000 & bash $s/sb3_horizon_entropy.sh 15 0.01 1 1 90000; wait
 bash $s/sb3_rollouts.sh 15 0.01 128 256 0 1 90000 & bash $s/sb3_rollouts.sh 15 0.01 128 256 1 1 90000; wait
+bash $s/sb3_rollouts.sh 15 0.01 128 256 2 1 90000 & bash $s/sb3_rollouts.sh 15 0.01 128 256 3 1 90000; wait
 .venv/bin/python $s/random_in_dream.py --horizon 15 --steps 8000 --out benchmarks/results/random_in_dream_session25_h15.json
 .venv/bin/python $s/table.py
