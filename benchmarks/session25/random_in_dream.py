@@ -21,6 +21,7 @@ from deltasim.data.store import EpisodeStore
 from deltasim.dream.dream_env import DreamVectorEnv
 from deltasim.dream.registration import load_components
 from deltasim.dream.starts import StoreStarts
+from deltasim.eval.rollout_fidelity import bootstrap
 from deltasim.training.sb3_agent import imagined_unlock_rates
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,11 +55,11 @@ def main() -> None:
             returns.append(running[i])
             running[i] = 0.0
     returns = np.asarray(returns)
-    boot = [rng.choice(returns, len(returns)).mean() for _ in range(2000)]
+    mean, low, high = bootstrap(returns, rng, rounds=2000)
     paid = imagined_unlock_rates(env.dream.paid_unlocks, env.dream.imagined_steps)
     result = {"ckpt": str(args.ckpt), "store": str(args.store), "horizon": args.horizon, "envs": args.envs,
               "imagined_steps": env.dream.imagined_steps, "episodes": len(returns),
-              "imagined_return": float(returns.mean()), "imagined_return_ci95": np.percentile(boot, [2.5, 97.5]).tolist(),
+              "imagined_return": mean, "imagined_return_ci95": [low, high],
               "imagined_unlocks_per_1k": {k.split("/", 1)[1]: v for k, v in paid.items()}}
     print(json.dumps(result))
     args.out.parent.mkdir(parents=True, exist_ok=True)
