@@ -43,6 +43,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--steps", type=int, default=100_000, help="PPO timesteps in the dream (all envs)")
     parser.add_argument("--num-envs", type=int, default=16, help="dream envs stepped together")
     parser.add_argument("--n-steps", type=int, default=128, help="PPO rollout length per env")
+    parser.add_argument("--batch-size", type=int, default=64, help="PPO minibatch (at most n-steps x num-envs)")
+    parser.add_argument("--ent-coef", type=float, default=0.0, help="PPO entropy bonus")
     parser.add_argument("--horizon", type=int, default=1000, help="dream episodes are truncated after this")
     parser.add_argument("--eval-episodes", type=int, default=8, help="real Crafter episodes to evaluate")
     parser.add_argument("--eval-envs", type=int, default=4, help="real envs run side by side for evaluation")
@@ -67,6 +69,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if args.batch_size < 2:
+        parser.error(f"--batch-size must be >= 2 (PPO normalises advantages per minibatch), got {args.batch_size}")
+    if args.ent_coef < 0:
+        parser.error(f"--ent-coef must be >= 0, got {args.ent_coef}")
     return args
 
 
@@ -82,16 +88,19 @@ def train_in_dream(args: argparse.Namespace) -> PPO:
     )
     venv = VecMonitor(SB3VecEnv(dream))
     venv.seed(args.seed)
-    batch_size = min(64, args.n_steps * args.num_envs)
+    batch_size = min(args.batch_size, args.n_steps * args.num_envs)
     model = PPO(
         "CnnPolicy",
         venv,
         n_steps=args.n_steps,
         batch_size=batch_size,
+        ent_coef=args.ent_coef,
         seed=args.seed,
         device=args.device,
         verbose=args.verbose,
     )
+    print(f"PPO: n_steps {model.n_steps} x {args.num_envs} envs per update, batch {model.batch_size}, "
+          f"ent_coef {model.ent_coef:g}, dream episodes cut after {args.horizon} steps")
     start = time.perf_counter()
     model.learn(total_timesteps=args.steps)
     seconds = time.perf_counter() - start

@@ -25,10 +25,12 @@ def run_example(name: str, *args: str, timeout: float = 120) -> str:
 
 def test_sb3_ppo_in_dream_trains_and_evaluates_in_real_crafter(tiny_ckpt, tmp_path):
     save = tmp_path / "ppo.safetensors"
-    args = "--steps 64 --num-envs 2 --n-steps 16 --eval-episodes 2 --eval-envs 2 --length 30 --device cpu"
+    args = ("--steps 64 --num-envs 2 --n-steps 16 --batch-size 8 --ent-coef 0.01 --eval-episodes 2 --eval-envs 2 "
+            "--length 30 --device cpu")
     out = run_example(
         "sb3_ppo_in_dream.py", "--ckpt", str(tiny_ckpt), *args.split(), "--threads", "1", "--save", str(save)
     )
+    assert "PPO: n_steps 16 x 2 envs per update, batch 8, ent_coef 0.01" in out, out
     steps = int(re.search(r"dream: (\d+) PPO steps on 2 dream envs", out).group(1))
     assert steps >= 64
     from safetensors.torch import load_file
@@ -51,3 +53,8 @@ def test_sb3_ppo_in_dream_rejects_bad_arguments(tiny_ckpt):
     )
     assert proc.returncode != 0
     assert "--steps must be >= 1, got 0" in proc.stderr
+    for flag, value, message in (("--batch-size", "1", "--batch-size must be >= 2"),
+                                 ("--ent-coef", "-0.1", "--ent-coef must be >= 0")):
+        proc = subprocess.run([sys.executable, str(EXAMPLES / "sb3_ppo_in_dream.py"), "--ckpt", str(tiny_ckpt), flag,
+                               value], capture_output=True, text=True, timeout=60)
+        assert proc.returncode != 0 and message in proc.stderr, proc.stderr

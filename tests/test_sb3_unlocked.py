@@ -110,7 +110,7 @@ def test_the_loop_option_needs_achievement_memory(tiny_ckpt, crafter_store) -> N
                  "cpu")
 
 
-def test_the_entropy_bonus_and_dream_horizon_reach_the_agent(memory_ckpt, crafter_store, tmp_path) -> None:
+def test_the_sb3_overrides_reach_the_agent(memory_ckpt, crafter_store, tmp_path) -> None:
     from deltasim.training.run_config import TrainAgentConfig, resolve_run
     from deltasim.training.sb3_agent import SB3Agent
 
@@ -124,6 +124,12 @@ def test_the_entropy_bonus_and_dream_horizon_reach_the_agent(memory_ckpt, crafte
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "g", agent="sb3:PPO", sb3_dream_horizon=0))
     with pytest.raises(ValueError, match="--sb3-ent-coef must be >= 0"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "q", agent="sb3:PPO", sb3_ent_coef=-1.0))
+    _, config, _, _ = resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "n", agent="sb3:PPO",
+                                                   sb3_n_steps=16, sb3_batch_size=8))
+    assert (config.dyna.sb3_n_steps, config.dyna.sb3_batch_size) == (16, 8)
+    for flag in ("sb3_n_steps", "sb3_batch_size"):
+        with pytest.raises(ValueError, match=f"--{flag.replace('_', '-')} must be >= 1"):
+            resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / flag, agent="sb3:PPO", **{flag: 0}))
     components = load_components(memory_ckpt, "cpu")
     starts = _starts(memory_ckpt, crafter_store)
     for algo, coef in (("PPO", 0.02), ("DQN", 0.02)):
@@ -135,6 +141,10 @@ def test_the_entropy_bonus_and_dream_horizon_reach_the_agent(memory_ckpt, crafte
         else:
             agent = SB3Agent(algo, cfg, components.tokenizer, components.world_model, starts, "cpu")
             assert agent.model.ent_coef == coef
+    dyna = dataclasses.replace(memory_ckpt.config.dyna, sb3_n_steps=16, sb3_batch_size=8)
+    agent = SB3Agent("PPO", dataclasses.replace(memory_ckpt.config, dyna=dyna), components.tokenizer,
+                     components.world_model, starts, "cpu")
+    assert (agent.model.n_steps, agent.model.batch_size) == (16, 8)
 
 
 def test_the_dream_counts_what_it_pays(memory_ckpt, crafter_store) -> None:

@@ -89,6 +89,12 @@ class TrainAgentConfig:
     sb3_dream_horizon: int | None = None
     """Agent override for `sb3:<Algorithm>` agents: imagined steps before a dream episode is cut (truncated)
     and restarted from a fresh real start (`DynaConfig.sb3_dream_horizon`; presets: cpu 50, tiny 8)."""
+    sb3_n_steps: int | None = None
+    """Agent override for on-policy `sb3:<Algorithm>` agents (PPO, A2C): imagined steps per dream env between
+    updates (`DynaConfig.sb3_n_steps`; presets: cpu 32, tiny 32)."""
+    sb3_batch_size: int | None = None
+    """Agent override for `sb3:<Algorithm>` agents that take one: SB3's minibatch size
+    (`DynaConfig.sb3_batch_size`; presets: cpu 64, tiny 32)."""
     agent_starts_newest: int | None = None
     """Agent override, beyond the paper: imagination starts only from the newest N episodes of the run's store
     (`ActorCriticConfig.starts_newest_episodes`; 0 = all, the presets)."""
@@ -149,6 +155,8 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "sb3_ent_coef": ("dyna", "sb3_entropy_coef", 0),
     "sb3_dream_horizon": ("dyna", "sb3_dream_horizon", 1),
+    "sb3_n_steps": ("dyna", "sb3_n_steps", 1),
+    "sb3_batch_size": ("dyna", "sb3_batch_size", 1),
     "agent_starts_newest": ("actor_critic", "starts_newest_episodes", 0),
     "agent_late_fraction": ("actor_critic", "late_start_fraction", 0),
     "agent_late_from": ("actor_critic", "late_start_step", 1),
