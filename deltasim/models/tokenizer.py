@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
+import torch.nn.functional as F
 from einops import rearrange
 from torch import Tensor, nn
 
@@ -186,6 +187,18 @@ class BaseTokenizer(nn.Module):
         return self.compute_loss(frames, actions, mask)
 
 
+def scrolled_copies(frames: Tensor, px: int) -> Tensor:
+    """(N, C, H, W) -> (N, 4C, H, W): the frames moved `px` pixels right, left, down and up, the uncovered
+    border zero (what the view shows when the player moves one tile left, right, up and down)."""
+    h, w = frames.shape[-2:]
+    padded = F.pad(frames, (px, px, px, px))  # (N, C, H + 2px, W + 2px)
+    right = padded[..., px : px + h, : w]  # content moved right by px
+    left = padded[..., px : px + h, 2 * px :]
+    down = padded[..., : h, px : px + w]
+    up = padded[..., 2 * px :, px : px + w]
+    return torch.cat([right, left, down, up], dim=1)
+
+
 class DeltaTokenizer(BaseTokenizer):
     """Encodes the stochastic delta of (x_t, a_t) -> x_{t+1} into K tokens; decodes x_{t+1} from them."""
 
@@ -219,7 +232,17 @@ class DeltaTokenizer(BaseTokenizer):
             self.decoder = SkipFrameDecoder(decoder_in, c, config.encoder, self.frame_cnn.stage_widths)
         else:
             raise ValueError(f"unknown decoder {config.decoder!r}; choose 'paper' or 'unet'")
+        self.scroll_skip: nn.Conv2d | None = None
+        if config.scroll_skip_px < 0 or config.scroll_skip_px >= FRAME_SIZE:
+            raise ValueError(f"scroll_skip_px must be in [0, {FRAME_SIZE}), got {config.scroll_skip_px}")
+        if config.scroll_skip_px:
+            if config.decoder != "unet":
+                raise ValueError("scroll_skip_px needs decoder='unet' (it feeds the full-resolution skip)")
+            self.scroll_skip = nn.Conv2d(4 * c, self.frame_cnn.stage_widths[0], 3, padding=1)
         self.apply(init_weights)
+        if self.scroll_skip is not None:  # off at init: the decoder computes what it did without it
+            nn.init.zeros_(self.scroll_skip.weight)
+            nn.init.zeros_(self.scroll_skip.bias)
         if config.unit_scale_inputs:
             # Unit-norm codes through N(0, 1) weights give unit-variance token channels; N(0, 1) embeddings
             # give unit-variance action channels (nn.Embedding's own default).
@@ -250,6 +273,9 @@ class DeltaTokenizer(BaseTokenizer):
         skips: list[Tensor] = []
         if isinstance(self.decoder, SkipFrameDecoder):
             frame_emb, skips = self.frame_cnn.pyramid(prev)  # (N, f, 8, 8), one map per stage
+            if self.scroll_skip is not None:  # the previous frame scrolled one step each way, at 64x64
+                shifted = scrolled_copies(prev, self.config.scroll_skip_px)  # (N, 4 * 3, 64, 64)
+                skips[0] = skips[0] + self.scroll_skip(shifted.to(skips[0].dtype))
         else:
             frame_emb = self.frame_cnn(prev)  # (N, f, 8, 8)
         act = rearrange(

@@ -26,6 +26,8 @@ from deltasim.data.store import EpisodeStore
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
+SCROLL_SKIP_PREFIX = "scroll_skip."
+"""Tensors of a tokenizer's scrolled previous-frame input (`TokenizerConfig.scroll_skip_px`)."""
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SEEDED_MARKER = "seeded_from.json"
 """File in a store's root written once `seed_store` has copied every episode: the source path and the frames
@@ -65,6 +67,12 @@ def load_weights(
             load_state_strict(module, state, f"{path} [{name}] + fresh achievement memory")
         elif name == "actor_critic":
             load_actor_critic(ckpt, module)
+        elif name == "tokenizer" and ckpt.config.tokenizer.scroll_skip_px == 0 and any(
+                k.startswith(SCROLL_SKIP_PREFIX) for k in module.state_dict()):
+            # the scrolled-frame input starts at its zero init: the decoder first decodes as the source did
+            own = module.state_dict()
+            state = {**ckpt.state_dict(name), **{k: v for k, v in own.items() if k.startswith(SCROLL_SKIP_PREFIX)}}
+            load_state_strict(module, state, f"{path} [{name}] + a zero scrolled-frame input")
         else:
             ckpt.load_into(name, module)
     return components

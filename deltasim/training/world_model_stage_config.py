@@ -36,6 +36,10 @@ class WorldModelStageConfig:
     tokenizer_focus_weight: float | None = None
     """Beyond the paper: weight of the tokenizer's reconstruction error on the player and the tiles it faces
     (`TokenizerConfig.focus_weight`; default: the preset's, 1)."""
+    tokenizer_scroll_skip: int | None = None
+    """Beyond the paper: the decoder also sees the previous frame scrolled this many pixels each way
+    (`TokenizerConfig.scroll_skip_px`; Crafter's tile is 7 px; needs the `unet` decoder, as the `cpu` preset's).
+    With --init-from a tokenizer without it, the new input starts at zero, decoding exactly as before."""
     tokenizer_lr: float | None = None
     """Peak learning rate of the tokenizer updates (default: the preset's; a fine-tune of a trained tokenizer may
     want less)."""
@@ -98,6 +102,8 @@ class WorldModelStageConfig:
             raise ValueError(f"--event-fraction must be in [0, 1], got {self.event_fraction}")
         if self.tokenizer_lr is not None and not self.tokenizer_lr > 0:
             raise ValueError(f"--tokenizer-lr must be > 0, got {self.tokenizer_lr}")
+        if self.tokenizer_scroll_skip is not None and self.tokenizer_scroll_skip < 0:
+            raise ValueError(f"--tokenizer-scroll-skip must be >= 0, got {self.tokenizer_scroll_skip}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
             raise ValueError(f"--tokenizer-focus-weight must be > 0, got {self.tokenizer_focus_weight}")
         if self.freeze_encoder and (self.init_from is None or "tokenizer" not in self.init_components):
@@ -125,6 +131,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     if stage.tokenizer_focus_weight is not None:
         config.tokenizer.focus_weight = stage.tokenizer_focus_weight
     config.tokenizer.frozen_encoder = stage.freeze_encoder
+    if stage.tokenizer_scroll_skip is not None:
+        config.tokenizer.scroll_skip_px = stage.tokenizer_scroll_skip
     if stage.tokenizer_lr is not None:
         config.tokenizer_optim.lr = stage.tokenizer_lr
     if stage.event_fraction is not None:
