@@ -1,4 +1,4 @@
-"""Beyond the paper: the decoder also sees the previous frame scrolled one step each way
+"""Beyond the paper: the decoder can copy the previous frame scrolled one step each way, through per-pixel gates
 (`TokenizerConfig.scroll_skip_px`), so a view that scrolls when the player moves can be copied, not redrawn."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import torch
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.models.build import build_components
-from deltasim.models.tokenizer import DeltaTokenizer, scrolled_copies
+from deltasim.models.tokenizer import SCROLL_GATE_GAIN, DeltaTokenizer, scrolled_copies
 from deltasim.training.warm_start import load_weights
 
 
@@ -43,13 +43,17 @@ def test_scroll_skip_starts_off_and_trains() -> None:
     own = scrolled.state_dict()
     new = sorted(set(own) - set(plain.state_dict()))
     assert new == ["scroll_skip.bias", "scroll_skip.weight"]
-    assert own["scroll_skip.weight"].shape[1] == 12  # four scrolled RGB copies
+    assert own["scroll_skip.weight"].shape[0] == 4  # one gate per scroll direction
     scrolled.load_state_dict({**plain.state_dict(), **{k: own[k] for k in new}})
     gen = torch.Generator().manual_seed(1)
     prev, action = torch.rand(4, 3, 64, 64, generator=gen), torch.randint(17, (4,), generator=gen)
     q = torch.randn(4, plain.tokens_per_frame, plain.token_dim, generator=gen)
     with torch.no_grad():
         torch.testing.assert_close(scrolled.eval().decode(prev, action, q), plain.decode(prev, action, q))
+        scrolled.scroll_skip.bias[1] = 1.0 / SCROLL_GATE_GAIN  # gate "left" fully open everywhere: the decoder adds the scroll
+        moved = scrolled_copies(prev, 7)[:, 3:6]  # the frame moved left
+        torch.testing.assert_close(scrolled.decode(prev, action, q), plain.decode(prev, action, q) + moved - prev)
+        scrolled.scroll_skip.bias.zero_()
     scrolled.train()
     out = scrolled.decode(prev, action, q)
     out.square().mean().backward()

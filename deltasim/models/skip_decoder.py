@@ -49,9 +49,18 @@ class SkipFrameDecoder(nn.Module):
         self.stages = nn.ModuleList(stages)  # stages[0] is encoder stage n-1 mirrored, stages[-1] stage 0
         self.tail = NormSiLUSequential(nn.GroupNorm(g, width), nn.SiLU(), nn.Conv2d(width, out_channels, 3, padding=1))
 
-    def forward(self, x: torch.Tensor, skips: list[torch.Tensor]) -> torch.Tensor:
-        """x (N, latent_dim, 8, 8), skips[i] (N, skip_widths[i], H_i, W_i) -> (N, out_channels, 64, 64)."""
+    @property
+    def feature_width(self) -> int:
+        """Channels of the full-resolution features that `tail` maps to pixels."""
+        return self.tail[0].num_channels
+
+    def features(self, x: torch.Tensor, skips: list[torch.Tensor]) -> torch.Tensor:
+        """x (N, latent_dim, 8, 8), skips[i] (N, skip_widths[i], H_i, W_i) -> (N, feature_width, 64, 64)."""
         h = self.head(x)
         for stage, skip in zip(self.stages, reversed(skips), strict=True):
             h = stage(torch.cat([h, skip.to(h.dtype)], dim=1))
-        return self.tail(h)
+        return h
+
+    def forward(self, x: torch.Tensor, skips: list[torch.Tensor]) -> torch.Tensor:
+        """x (N, latent_dim, 8, 8), skips[i] (N, skip_widths[i], H_i, W_i) -> (N, out_channels, 64, 64)."""
+        return self.tail(self.features(x, skips))

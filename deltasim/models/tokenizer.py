@@ -187,6 +187,12 @@ class BaseTokenizer(nn.Module):
         return self.compute_loss(frames, actions, mask)
 
 
+SCROLL_GATE_GAIN = 10.0
+"""The scroll gates are this times their conv's output: Adam moves every weight by about the learning rate per
+update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster. Session 26:
+at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
+
+
 def scrolled_copies(frames: Tensor, px: int) -> Tensor:
     """(N, C, H, W) -> (N, 4C, H, W): the frames moved `px` pixels right, left, down and up, the uncovered
     border zero (what the view shows when the player moves one tile left, right, up and down)."""
@@ -238,7 +244,7 @@ class DeltaTokenizer(BaseTokenizer):
         if config.scroll_skip_px:
             if config.decoder != "unet":
                 raise ValueError("scroll_skip_px needs decoder='unet' (it feeds the full-resolution skip)")
-            self.scroll_skip = nn.Conv2d(4 * c, self.frame_cnn.stage_widths[0], 3, padding=1)
+            self.scroll_skip = nn.Conv2d(self.decoder.feature_width, 4, 3, padding=1)  # one gate per scroll
         self.apply(init_weights)
         if self.scroll_skip is not None:  # off at init: the decoder computes what it did without it
             nn.init.zeros_(self.scroll_skip.weight)
@@ -273,9 +279,6 @@ class DeltaTokenizer(BaseTokenizer):
         skips: list[Tensor] = []
         if isinstance(self.decoder, SkipFrameDecoder):
             frame_emb, skips = self.frame_cnn.pyramid(prev)  # (N, f, 8, 8), one map per stage
-            if self.scroll_skip is not None:  # the previous frame scrolled one step each way, at 64x64
-                shifted = scrolled_copies(prev, self.config.scroll_skip_px)  # (N, 4 * 3, 64, 64)
-                skips[0] = skips[0] + self.scroll_skip(shifted.to(skips[0].dtype))
         else:
             frame_emb = self.frame_cnn(prev)  # (N, f, 8, 8)
         act = rearrange(
@@ -284,7 +287,13 @@ class DeltaTokenizer(BaseTokenizer):
         latent = unpatchify(q, self.grid, self.config.latent_dim)  # (N, latent, 8, 8)
         dtype = frame_emb.dtype
         x = torch.cat([frame_emb, act.to(dtype), latent.to(dtype)], dim=1)  # (N, f + a + latent, 8, 8)
-        out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
+        if self.scroll_skip is None:
+            out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
+        else:  # plus per-pixel gates on the previous frame scrolled each way, minus the frame itself
+            h = self.decoder.features(x, skips)  # (N, width, 64, 64)
+            gates = rearrange(SCROLL_GATE_GAIN * self.scroll_skip(h), "n (d one) h w -> n d one h w", one=1)
+            moved = rearrange(scrolled_copies(prev, self.config.scroll_skip_px), "n (d c) h w -> n d c h w", d=4)
+            out = self.decoder.tail(h) + (gates * (moved - prev.unsqueeze(1)).to(h.dtype)).sum(1)
         return quantize_pixels(out) if clamp else out
 
 
