@@ -42,7 +42,7 @@ def test_scroll_skip_starts_off_and_trains() -> None:
     scrolled = build_components(config).tokenizer
     own = scrolled.state_dict()
     new = sorted(set(own) - set(plain.state_dict()))
-    assert new == ["scroll_skip.bias", "scroll_skip.weight"]
+    assert new == ["scroll_skip.bias", "scroll_skip.weight", "scroll_skip_action.weight"]
     assert own["scroll_skip.weight"].shape[0] == 4  # one gate per scroll direction
     scrolled.load_state_dict({**plain.state_dict(), **{k: own[k] for k in new}})
     gen = torch.Generator().manual_seed(1)
@@ -58,6 +58,7 @@ def test_scroll_skip_starts_off_and_trains() -> None:
     out = scrolled.decode(prev, action, q)
     out.square().mean().backward()
     assert scrolled.scroll_skip.weight.grad.abs().sum() > 0  # zero weights, but a gradient: it can learn
+    assert scrolled.scroll_skip_action.weight.grad[action].abs().sum() > 0
 
 
 def test_scroll_skip_needs_the_unet_decoder_and_a_sane_shift() -> None:
@@ -79,13 +80,14 @@ def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
     target = build_components(config)
     assert load_weights(path, target.modules(), config, ["tokenizer"]) == ["tokenizer"]
     tok = target.tokenizer.eval()
-    assert tok.scroll_skip.weight.abs().sum() == 0
+    assert tok.scroll_skip.weight.abs().sum() == 0 and tok.scroll_skip_action.weight.abs().sum() == 0
     gen = torch.Generator().manual_seed(2)
     prev, action = torch.rand(3, 3, 64, 64, generator=gen), torch.randint(17, (3,), generator=gen)
     q = torch.randn(3, tok.tokens_per_frame, tok.token_dim, generator=gen)
     with torch.no_grad():
         torch.testing.assert_close(tok.decode(prev, action, q), source.tokenizer.eval().decode(prev, action, q))
         tok.scroll_skip.weight.normal_()  # as after training
+        tok.scroll_skip_action.weight.normal_()
         expected = tok.decode(prev, action, q)
     saved = save_checkpoint(tmp_path / "scroll.safetensors", config, target.modules())
     loaded = load_checkpoint(saved)

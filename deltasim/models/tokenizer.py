@@ -245,10 +245,11 @@ class DeltaTokenizer(BaseTokenizer):
             if config.decoder != "unet":
                 raise ValueError("scroll_skip_px needs decoder='unet' (it feeds the full-resolution skip)")
             self.scroll_skip = nn.Conv2d(self.decoder.feature_width, 4, 3, padding=1)  # one gate per scroll
+            self.scroll_skip_action = nn.Embedding(a, 4)  # plus a per-action gate: a move scrolls one way
         self.apply(init_weights)
         if self.scroll_skip is not None:  # off at init: the decoder computes what it did without it
-            nn.init.zeros_(self.scroll_skip.weight)
-            nn.init.zeros_(self.scroll_skip.bias)
+            for tensor in (self.scroll_skip.weight, self.scroll_skip.bias, self.scroll_skip_action.weight):
+                nn.init.zeros_(tensor)
         if config.unit_scale_inputs:
             # Unit-norm codes through N(0, 1) weights give unit-variance token channels; N(0, 1) embeddings
             # give unit-variance action channels (nn.Embedding's own default).
@@ -291,7 +292,9 @@ class DeltaTokenizer(BaseTokenizer):
             out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
         else:  # plus per-pixel gates on the previous frame scrolled each way, minus the frame itself
             h = self.decoder.features(x, skips)  # (N, width, 64, 64)
-            gates = rearrange(SCROLL_GATE_GAIN * self.scroll_skip(h), "n (d one) h w -> n d one h w", one=1)
+            per_action = rearrange(self.scroll_skip_action(action), "n d -> n d 1 1")  # (N, 4, 1, 1)
+            gates = rearrange(SCROLL_GATE_GAIN * (self.scroll_skip(h) + per_action.to(h.dtype)),
+                              "n (d one) h w -> n d one h w", one=1)  # (N, 4, 1, 64, 64)
             moved = rearrange(scrolled_copies(prev, self.config.scroll_skip_px), "n (d c) h w -> n d c h w", d=4)
             out = self.decoder.tail(h) + (gates * (moved - prev.unsqueeze(1)).to(h.dtype)).sum(1)
         return quantize_pixels(out) if clamp else out

@@ -26,7 +26,7 @@ from deltasim.data.store import EpisodeStore
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
-SCROLL_SKIP_PREFIX = "scroll_skip."
+SCROLL_SKIP_PREFIX = ("scroll_skip.", "scroll_skip_action.")
 """Tensors of a tokenizer's scrolled previous-frame input (`TokenizerConfig.scroll_skip_px`)."""
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SEEDED_MARKER = "seeded_from.json"
