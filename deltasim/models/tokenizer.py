@@ -188,9 +188,13 @@ class BaseTokenizer(nn.Module):
 
 
 SCROLL_GATE_GAIN = 10.0
-"""The scroll gates are this times their conv's output: Adam moves every weight by about the learning rate per
-update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster. Session 26:
-at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
+"""The scroll gates' per-pixel part is this times its conv's output: Adam moves every weight by about the learning
+rate per update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster.
+Session 26: at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
+SCROLL_ACTION_GAIN = 100.0
+"""The same for the per-action part of the gates. Session 26, gain 10, 300 decoder updates at lr 3e-4: each move
+action had learnt to open the right gate (the view moving the other way), to only 0.03-0.08 of the 1 a scroll
+needs."""
 
 
 def scrolled_copies(frames: Tensor, px: int) -> Tensor:
@@ -293,8 +297,8 @@ class DeltaTokenizer(BaseTokenizer):
         else:  # plus per-pixel gates on the previous frame scrolled each way, minus the frame itself
             h = self.decoder.features(x, skips)  # (N, width, 64, 64)
             per_action = rearrange(self.scroll_skip_action(action), "n d -> n d 1 1")  # (N, 4, 1, 1)
-            gates = rearrange(SCROLL_GATE_GAIN * (self.scroll_skip(h) + per_action.to(h.dtype)),
-                              "n (d one) h w -> n d one h w", one=1)  # (N, 4, 1, 64, 64)
+            gates = SCROLL_GATE_GAIN * self.scroll_skip(h) + SCROLL_ACTION_GAIN * per_action.to(h.dtype)
+            gates = rearrange(gates, "n (d one) h w -> n d one h w", one=1)  # (N, 4, 1, 64, 64)
             moved = rearrange(scrolled_copies(prev, self.config.scroll_skip_px), "n (d c) h w -> n d c h w", d=4)
             out = self.decoder.tail(h) + (gates * (moved - prev.unsqueeze(1)).to(h.dtype)).sum(1)
         return quantize_pixels(out) if clamp else out
