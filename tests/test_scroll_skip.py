@@ -52,7 +52,7 @@ def test_scroll_skip_starts_off_and_trains() -> None:
         torch.testing.assert_close(scrolled.eval().decode(prev, action, q), plain.decode(prev, action, q))
         scrolled.scroll_skip.bias[1] = 1.0 / SCROLL_GATE_GAIN  # gate "left" fully open everywhere: the decoder adds the scroll
         moved = scrolled_copies(prev, 7)[:, 3:6]  # the frame moved left
-        torch.testing.assert_close(scrolled.decode(prev, action, q), plain.decode(prev, action, q) + moved - prev)
+        torch.testing.assert_close(scrolled.decode(prev, action, q), moved)  # the scrolled frame, exactly
         scrolled.scroll_skip.bias.zero_()
     scrolled.train()
     out = scrolled.decode(prev, action, q)

@@ -294,13 +294,14 @@ class DeltaTokenizer(BaseTokenizer):
         x = torch.cat([frame_emb, act.to(dtype), latent.to(dtype)], dim=1)  # (N, f + a + latent, 8, 8)
         if self.scroll_skip is None:
             out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
-        else:  # plus per-pixel gates on the previous frame scrolled each way, minus the frame itself
+        else:  # per-pixel gates mix the decoder's output with the previous frame scrolled each way
             h = self.decoder.features(x, skips)  # (N, width, 64, 64)
             per_action = rearrange(self.scroll_skip_action(action), "n d -> n d 1 1")  # (N, 4, 1, 1)
             gates = SCROLL_GATE_GAIN * self.scroll_skip(h) + SCROLL_ACTION_GAIN * per_action.to(h.dtype)
             gates = rearrange(gates, "n (d one) h w -> n d one h w", one=1)  # (N, 4, 1, 64, 64)
             moved = rearrange(scrolled_copies(prev, self.config.scroll_skip_px), "n (d c) h w -> n d c h w", d=4)
-            out = self.decoder.tail(h) + (gates * (moved - prev.unsqueeze(1)).to(h.dtype)).sum(1)
+            decoded = self.decoder.tail(h)  # (N, 3, 64, 64)
+            out = decoded + (gates * (moved.to(h.dtype) - decoded.unsqueeze(1))).sum(1)  # gate 1: the scroll
         return quantize_pixels(out) if clamp else out
 
 
