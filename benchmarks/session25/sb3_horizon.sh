@@ -6,9 +6,6 @@
 #   benchmarks/session25/sb3_horizon.sh HORIZON SEED [THREADS] [STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-uptime
 steps="${4:-60000}"
-.venv/bin/python benchmarks/sb3_frozen_dream.py --steps "$steps" --seed "$2" --ckpt checkpoints/crafter-cpu.safetensors \
-  --store runs/s23/agentmix --threads "${3:-1}" --dream-horizon "$1" --curve-every 15000 --curve-episodes 32 \
-  --out "benchmarks/results/sb3_frozen_dream_session25_h$1_seed$2_${steps}.json"
-echo "SB3 horizon $1 seed $2 DONE $(date)"
+OUT="benchmarks/results/sb3_frozen_dream_session25_h$1_seed$2_${steps}.json" \
+  bash benchmarks/session26/sb3_dream.sh "$1" 0 32 64 "$2" "${3:-1}" "$steps"  # 0 / 32 / 64: the shipped config's

@@ -4,9 +4,6 @@
 #   benchmarks/session25/sb3_horizon_entropy.sh HORIZON ENT_COEF SEED [THREADS] [STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-uptime
 steps="${5:-90000}"
-.venv/bin/python benchmarks/sb3_frozen_dream.py --steps "$steps" --seed "$3" --ckpt checkpoints/crafter-cpu.safetensors \
-  --store runs/s23/agentmix --threads "${4:-1}" --dream-horizon "$1" --ent-coef "$2" --curve-every 15000 \
-  --curve-episodes 32 --out "benchmarks/results/sb3_frozen_dream_session25_h$1_ent$2_seed$3_${steps}.json"
-echo "SB3 horizon $1 entropy $2 seed $3 DONE $(date)"
+OUT="benchmarks/results/sb3_frozen_dream_session25_h$1_ent$2_seed$3_${steps}.json" \
+  bash benchmarks/session26/sb3_dream.sh "$1" "$2" 32 64 "$3" "${4:-1}" "$steps"  # 32 / 64: the shipped config's

@@ -5,10 +5,6 @@
 #   benchmarks/session25/sb3_rollouts.sh HORIZON ENT_COEF N_STEPS BATCH SEED [THREADS] [STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-uptime
 steps="${7:-90000}"
-.venv/bin/python benchmarks/sb3_frozen_dream.py --steps "$steps" --seed "$5" --ckpt checkpoints/crafter-cpu.safetensors \
-  --store runs/s23/agentmix --threads "${6:-1}" --dream-horizon "$1" --ent-coef "$2" --n-steps "$3" --batch-size "$4" \
-  --curve-every 15000 --curve-episodes 32 \
-  --out "benchmarks/results/sb3_frozen_dream_session25_h$1_ent$2_n$3_b$4_seed$5_${steps}.json"
-echo "SB3 horizon $1 entropy $2 n_steps $3 batch $4 seed $5 DONE $(date)"
+OUT="benchmarks/results/sb3_frozen_dream_session25_h$1_ent$2_n$3_b$4_seed$5_${steps}.json" \
+  bash benchmarks/session26/sb3_dream.sh "$1" "$2" "$3" "$4" "$5" "${6:-1}" "$steps"
