@@ -31,6 +31,7 @@ from PIL import Image
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
+from deltasim.eval.rollout_fidelity import bootstrap
 from deltasim.models.build import build_components
 from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.token_cache import TokenCache
@@ -66,13 +67,6 @@ def classify_tiles(frames: np.ndarray, textures: np.ndarray) -> np.ndarray:
     return err.argmin(-1)
 
 
-def bootstrap_mean(values: np.ndarray, draws: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """(mean, 2.5%, 97.5%) of the mean of `values` over bootstrap resamples."""
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), (draws, len(values)))].mean(1)
-    return float(values.mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("ckpt", type=Path)
@@ -105,12 +99,12 @@ def main() -> None:
         real = torch.from_numpy(record.frames).permute(0, 3, 1, 2).float() / 255.0  # (L, 3, 64, 64)
         fake = decoded.episode_frames(episode).float() / 255.0  # (L, 3, 64, 64), real at multiples of chain
         box_err = ((real - fake)[:, :, top:bottom, left:right] ** 2).mean((1, 2, 3)).numpy()  # (L,)
-        real_tiles = classify_tiles(real.numpy(), textures) == tree  # (L, 7, 9) bool
+        classes = classify_tiles(real.numpy(), textures)  # (L, 7, 9) material of every tile
+        real_tiles = classes == tree
         fake_tiles = classify_tiles(fake.numpy(), textures) == tree
         for age in range(1, args.chain):
             real_at, fake_at = real_tiles[age :: args.chain], fake_tiles[age :: args.chain]
             trees_by_age[age] += (real_at.sum(), (real_at & fake_at).sum(), fake_at.sum())
-        classes = classify_tiles(real.numpy(), textures)  # (L, 7, 9)
         for t in range(1, len(real), args.chain):  # decoded from the real frame t - 1
             scrolled = int((classes[t] != classes[t - 1]).mean() > 0.2)  # a move shifts most tiles by one
             one_step[scrolled] += (real_tiles[t].sum(), (real_tiles[t] & fake_tiles[t]).sum())
@@ -141,8 +135,8 @@ def main() -> None:
         "ckpt": str(args.ckpt), "store": str(args.store), "event": args.event, "chain": args.chain,
         "test_episodes": len(episodes), "event_steps": int(len(event_err)), "other_steps": int(len(other_err)),
         "event_mean_age": float(event_age.mean()),
-        "focus_box_mse_at_events": bootstrap_mean(event_err),
-        "focus_box_mse_elsewhere": bootstrap_mean(other_err),
+        "focus_box_mse_at_events": bootstrap(event_err, np.random.default_rng(0), rounds=2000),
+        "focus_box_mse_elsewhere": bootstrap(other_err, np.random.default_rng(0), rounds=2000),
         "focus_box_mse_elsewhere_at_event_ages": float((weights * other_by_age).sum()),
         "facing_trees_at_events": facing,
         "one_step_trees": {kind: {"real": int(r), "kept_in_decoded": int(k)}
