@@ -56,8 +56,8 @@ class TokenizerConfig:
     encoder.downsample`)."""
     scroll_skip_px: int = 0
     """Beyond the paper, delta `unet` only: the decoder also gets the previous frame scrolled by this many pixels
-    left, right, up and down (zero-filled) through four per-pixel gates read from its last features
-    (x_hat = D(.) + sum_d g_d * (shift_d(x_t) - D(.))), so a view that scrolls when the player moves can be
+    left, right, up and down (zero-filled) through four per-pixel gates, read from its last features plus a
+    per-action term (x_hat = D(.) + sum_d g_d * (shift_d(x_t) - D(.))), so a view that scrolls when the player moves can be
     copied instead of redrawn (Crafter: 7, one tile; session 26 measured 0 of 64 trees kept one decoding step
     after a scroll without it: the decoder redraws the moved view blurred). 0: off. The gates are
     zero-initialised: at init the decoder computes exactly what it did without them."""

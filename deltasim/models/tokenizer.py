@@ -247,7 +247,7 @@ class DeltaTokenizer(BaseTokenizer):
             raise ValueError(f"scroll_skip_px must be in [0, {FRAME_SIZE}), got {config.scroll_skip_px}")
         if config.scroll_skip_px:
             if config.decoder != "unet":
-                raise ValueError("scroll_skip_px needs decoder='unet' (it feeds the full-resolution skip)")
+                raise ValueError("scroll_skip_px needs decoder='unet' (its gates read the U-Net's last features)")
             self.scroll_skip = nn.Conv2d(self.decoder.feature_width, 4, 3, padding=1)  # one gate per scroll
             self.scroll_skip_action = nn.Embedding(a, 4)  # plus a per-action gate: a move scrolls one way
         self.apply(init_weights)

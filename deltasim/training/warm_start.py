@@ -15,6 +15,7 @@ import json
 from collections.abc import Iterable
 from pathlib import Path
 
+import torch
 from torch import nn
 from tqdm.auto import tqdm
 
@@ -26,12 +27,18 @@ from deltasim.data.store import EpisodeStore
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
-SCROLL_SKIP_PREFIX = ("scroll_skip.", "scroll_skip_action.")
-"""Tensors of a tokenizer's scrolled previous-frame input (`TokenizerConfig.scroll_skip_px`)."""
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
+SCROLL_SKIP_PREFIX = ("scroll_skip.", "scroll_skip_action.")
+"""Tensors of a tokenizer's scroll gates (`TokenizerConfig.scroll_skip_px`)."""
 SEEDED_MARKER = "seeded_from.json"
 """File in a store's root written once `seed_store` has copied every episode: the source path and the frames
 and episodes copied."""
+
+
+def with_own_tensors(module: nn.Module, state: dict[str, torch.Tensor], prefixes) -> dict[str, torch.Tensor]:
+    """`state` (a file's tensors) plus `module`'s own tensors whose names start with `prefixes`: an input the
+    file's model did not have, kept at the module's init (zero, so the module first computes as the file's)."""
+    return {**state, **{k: v for k, v in module.state_dict().items() if k.startswith(prefixes)}}
 
 
 def load_weights(
@@ -60,19 +67,19 @@ def load_weights(
         )
     for name in components:
         module = modules[name]
-        memory_keys = [k for k in module.state_dict() if k.startswith(MEMORY_PREFIXES)]
-        if name == "world_model" and memory_keys and ckpt.config.world_model.num_achievements == 0:
-            state = {**ckpt.state_dict(name), **{k: v for k, v in module.state_dict().items() if k in memory_keys}}
+        gains = {"world_model": (MEMORY_PREFIXES, ckpt.config.world_model.num_achievements == 0),
+                 "tokenizer": (SCROLL_SKIP_PREFIX, ckpt.config.tokenizer.scroll_skip_px == 0)}
+        prefixes, file_lacks_them = gains.get(name, ((), False))
+        gained = file_lacks_them and any(k.startswith(prefixes) for k in module.state_dict())
+        if name == "world_model" and gained:
+            state = with_own_tensors(module, ckpt.state_dict(name), MEMORY_PREFIXES)
             state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
             load_state_strict(module, state, f"{path} [{name}] + fresh achievement memory")
         elif name == "actor_critic":
             load_actor_critic(ckpt, module)
-        elif name == "tokenizer" and ckpt.config.tokenizer.scroll_skip_px == 0 and any(
-                k.startswith(SCROLL_SKIP_PREFIX) for k in module.state_dict()):
-            # the scrolled-frame input starts at its zero init: the decoder first decodes as the source did
-            own = module.state_dict()
-            state = {**ckpt.state_dict(name), **{k: v for k, v in own.items() if k.startswith(SCROLL_SKIP_PREFIX)}}
-            load_state_strict(module, state, f"{path} [{name}] + a zero scrolled-frame input")
+        elif name == "tokenizer" and gained:  # zero scroll gates: the decoder first decodes as the file's did
+            state = with_own_tensors(module, ckpt.state_dict(name), SCROLL_SKIP_PREFIX)
+            load_state_strict(module, state, f"{path} [{name}] + zero scroll gates")
         else:
             ckpt.load_into(name, module)
     return components
@@ -82,10 +89,9 @@ def load_actor_critic(ckpt, net: nn.Module) -> None:
     """Load a `Checkpoint`'s actor-critic into `net`. A net that reads the unlocked achievements
     (`unlocked_input`) may start from a frames-only one: its `unlocked_proj` keeps its zero init, so it first
     acts exactly as the source did; anything else must match exactly (CheckpointError)."""
-    own = net.state_dict()
-    gained = [k for k in own if k.startswith(UNLOCKED_INPUT_PREFIX)]
+    gained = any(k.startswith(UNLOCKED_INPUT_PREFIX) for k in net.state_dict())
     if gained and ckpt.config.actor_critic.unlocked_input == 0:
-        state = {**ckpt.state_dict("actor_critic"), **{k: own[k] for k in gained}}
+        state = with_own_tensors(net, ckpt.state_dict("actor_critic"), UNLOCKED_INPUT_PREFIX)
         load_state_strict(net, state, f"{ckpt.path} [actor_critic] + a zero unlocked-achievement input")
     else:
         ckpt.load_into("actor_critic", net)
