@@ -1,5 +1,6 @@
-"""Beyond the paper: the decoder can copy the previous frame scrolled one step each way, through per-pixel gates
-(`TokenizerConfig.scroll_skip_px`), so a view that scrolls when the player moves can be copied, not redrawn."""
+"""Beyond the paper: the decoder can copy the previous frame scrolled one step each way, through masked gates
+(`TokenizerConfig.scroll_skip_px`, `deltasim.models.scroll_gates`), so a view that scrolls when the player moves
+can be copied, not redrawn."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ import torch
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.models.build import build_components
-from deltasim.models.tokenizer import SCROLL_GATE_GAIN, DeltaTokenizer, scrolled_copies
+from deltasim.models.scroll_gates import PIXEL_GAIN, scroll_masks, scrolled_copies
+from deltasim.models.tokenizer import DeltaTokenizer
 from deltasim.training.warm_start import load_weights
 
 
@@ -35,30 +37,58 @@ def test_scrolled_copies_move_the_frame_one_step_each_way() -> None:
     assert right[:, 7:].min() == 1 and up[:-7].min() == 1  # the rest is the frame itself
 
 
-def test_scroll_skip_starts_off_and_trains() -> None:
+def test_the_masks_are_where_crafter_really_scrolls() -> None:
+    """In the real game, after a move that scrolls the view, the previous frame moved one tile the other way is
+    the next frame on its direction's mask (up to the daylight changing by a step); off the mask it is not."""
+    import crafter
+
+    masks = scroll_masks(7, (0, 49, 0, 63), (21, 28, 28, 35))  # the config's defaults
+    env = crafter.Env(size=(64, 64), seed=3)
+    prev = torch.from_numpy(env.reset()).permute(2, 0, 1).float() / 255.0
+    checked = set()
+    for action in [1] * 4 + [2] * 4 + [3] * 4 + [4] * 4 + [1, 3, 2, 4] * 6:  # left, right, up, down
+        obs, *_ = env.step(action)
+        nxt = torch.from_numpy(obs).permute(2, 0, 1).float() / 255.0
+        d = action - 1  # moving left moves the view's content right, ...
+        moved = scrolled_copies(prev[None], 7)[0, 3 * d : 3 * d + 3]
+        if (moved - nxt).abs()[:, masks[d]].max() < 4 / 255:  # it scrolled
+            checked.add(d)
+            assert (moved - nxt).abs().amax(0)[~masks[d]].max() > 0.1  # the new strip and the player's tile
+            assert (prev - nxt).abs()[:, masks[d]].max() > 0.2  # a real change, not a still view
+        prev = nxt
+    assert checked == {0, 1, 2, 3}, f"the view scrolled only in directions {checked}"
+
+
+def test_scroll_gates_start_off_and_train() -> None:
     torch.manual_seed(0)
     plain = build_components(tiny()).tokenizer.eval()
     config = tiny(7)
     scrolled = build_components(config).tokenizer
     own = scrolled.state_dict()
     new = sorted(set(own) - set(plain.state_dict()))
-    assert new == ["scroll_skip.bias", "scroll_skip.weight", "scroll_skip_action.weight"]
-    assert own["scroll_skip.weight"].shape[0] == 4  # one gate per scroll direction
+    assert all(k.startswith("scroll_gates.") for k in new) and "scroll_gates.masks" not in new  # not saved
     scrolled.load_state_dict({**plain.state_dict(), **{k: own[k] for k in new}})
     gen = torch.Generator().manual_seed(1)
     prev, action = torch.rand(4, 3, 64, 64, generator=gen), torch.randint(17, (4,), generator=gen)
     q = torch.randn(4, plain.tokens_per_frame, plain.token_dim, generator=gen)
+    gates = scrolled.scroll_gates
     with torch.no_grad():
         torch.testing.assert_close(scrolled.eval().decode(prev, action, q), plain.decode(prev, action, q))
-        scrolled.scroll_skip.bias[1] = 1.0 / SCROLL_GATE_GAIN  # gate "left" fully open everywhere: the decoder adds the scroll
+        gates.tokens[2].bias[1] = 1.0  # the per-frame gate "left" fully open: the scroll on its mask
+        out, decoded = scrolled.decode(prev, action, q), plain.decode(prev, action, q)
+        mask = gates.masks[1].bool()
         moved = scrolled_copies(prev, 7)[:, 3:6]  # the frame moved left
-        torch.testing.assert_close(scrolled.decode(prev, action, q), moved)  # the scrolled frame, exactly
-        scrolled.scroll_skip.bias.zero_()
+        torch.testing.assert_close(out[:, :, mask], moved[:, :, mask])  # the scrolled frame, exactly
+        torch.testing.assert_close(out[:, :, ~mask], decoded[:, :, ~mask])  # the decoder's, off the mask
+        gates.tokens[2].bias.zero_()
+        gates.pixel.bias[1] = 1.0 / PIXEL_GAIN  # the per-pixel term open everywhere: masked the same way
+        torch.testing.assert_close(scrolled.decode(prev, action, q), out)
+        gates.pixel.bias.zero_()
     scrolled.train()
-    out = scrolled.decode(prev, action, q)
-    out.square().mean().backward()
-    assert scrolled.scroll_skip.weight.grad.abs().sum() > 0  # zero weights, but a gradient: it can learn
-    assert scrolled.scroll_skip_action.weight.grad[action].abs().sum() > 0
+    scrolled.decode(prev, action, q).square().mean().backward()
+    for term in (gates.pixel.weight, gates.tokens[2].weight):  # zero weights, but a gradient: they can learn
+        assert term.grad.abs().sum() > 0
+    assert gates.action.weight.grad[action].abs().sum() > 0
 
 
 def test_scroll_skip_needs_the_unet_decoder_and_a_sane_shift() -> None:
@@ -80,14 +110,15 @@ def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
     target = build_components(config)
     assert load_weights(path, target.modules(), config, ["tokenizer"]) == ["tokenizer"]
     tok = target.tokenizer.eval()
-    assert tok.scroll_skip.weight.abs().sum() == 0 and tok.scroll_skip_action.weight.abs().sum() == 0
+    gates = tok.scroll_gates
+    assert gates.pixel.weight.abs().sum() == 0 and gates.tokens[2].weight.abs().sum() == 0
     gen = torch.Generator().manual_seed(2)
     prev, action = torch.rand(3, 3, 64, 64, generator=gen), torch.randint(17, (3,), generator=gen)
     q = torch.randn(3, tok.tokens_per_frame, tok.token_dim, generator=gen)
     with torch.no_grad():
         torch.testing.assert_close(tok.decode(prev, action, q), source.tokenizer.eval().decode(prev, action, q))
-        tok.scroll_skip.weight.normal_()  # as after training
-        tok.scroll_skip_action.weight.normal_()
+        for term in (gates.pixel.weight, gates.action.weight, gates.tokens[2].weight):  # as after training
+            term.normal_()
         expected = tok.decode(prev, action, q)
     saved = save_checkpoint(tmp_path / "scroll.safetensors", config, target.modules())
     loaded = load_checkpoint(saved)
@@ -100,6 +131,7 @@ def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
 
 def test_a_config_written_before_the_field_builds_no_scroll_input() -> None:
     data = json.loads(make_config("tiny").to_json())
-    del data["tokenizer"]["scroll_skip_px"]
+    for name in ("scroll_skip_px", "scroll_region", "scroll_still_box"):
+        del data["tokenizer"][name]
     config = DeltaIrisConfig.from_json(json.dumps(data))
-    assert config.tokenizer.scroll_skip_px == 0 and build_components(config).tokenizer.scroll_skip is None
+    assert config.tokenizer.scroll_skip_px == 0 and build_components(config).tokenizer.scroll_gates is None

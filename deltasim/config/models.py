@@ -55,12 +55,20 @@ class TokenizerConfig:
     of the mirrored decoder stage (`deltasim.models.skip_decoder`; needs `frame_cnn.downsample ==
     encoder.downsample`)."""
     scroll_skip_px: int = 0
-    """Beyond the paper, delta `unet` only: the decoder also gets the previous frame scrolled by this many pixels
-    left, right, up and down (zero-filled) through four per-pixel gates, read from its last features plus a
-    per-action term (x_hat = D(.) + sum_d g_d * (shift_d(x_t) - D(.))), so a view that scrolls when the player moves can be
-    copied instead of redrawn (Crafter: 7, one tile; session 26 measured 0 of 64 trees kept one decoding step
-    after a scroll without it: the decoder redraws the moved view blurred). 0: off. The gates are
-    zero-initialised: at init the decoder computes exactly what it did without them."""
+    """Beyond the paper, delta `unet` only: the decoder's output D is mixed with the previous frame scrolled by
+    this many pixels right, left, down and up through four gates, x_hat = D + sum_d g_d * (shift_d(x_t) - D)
+    (`deltasim.models.scroll_gates`): per pixel from the decoder's last features, per action, and per frame
+    from the tokens and the action, inside `scroll_region` less the uncovered strip and the player's tile. A
+    view that scrolls when the player moves can then be copied instead of redrawn (Crafter: 7, one tile;
+    session 26 measured 0 of 64 trees kept one decoding step after a scroll without it: the decoder redraws
+    the moved view blurred). 0: off. The gates are zero-initialised: at init the decoder computes exactly what
+    it did without them."""
+    scroll_region: tuple[int, int, int, int] = (0, 49, 0, 63)
+    """(top, bottom, left, right) pixels of the frame that scroll when the player moves (`scroll_skip_px` > 0):
+    Crafter's 9 x 7 tiles of 7 px local view; the inventory rows below it and the black last row and column
+    do not move."""
+    scroll_still_box: tuple[int, int, int, int] = (21, 28, 28, 35)
+    """(top, bottom, left, right) pixels that stay in place while the view scrolls: Crafter's player tile."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
     encoder_sees_difference: bool = False

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
-import torch.nn.functional as F
 from einops import rearrange
 from torch import Tensor, nn
 
@@ -23,6 +22,7 @@ from deltasim.models.init import init_weights
 from deltasim.models.open_loop_decoding import open_loop_reconstruct
 from deltasim.models.quantizer import Quantizer
 from deltasim.models.reconstruction_loss import reconstruction_terms
+from deltasim.models.scroll_gates import ScrollGates
 from deltasim.models.skip_decoder import SkipFrameDecoder
 from deltasim.models.token_grid import FRAME_SIZE, latent_size, patchify, token_grid, unpatchify
 
@@ -187,28 +187,6 @@ class BaseTokenizer(nn.Module):
         return self.compute_loss(frames, actions, mask)
 
 
-SCROLL_GATE_GAIN = 10.0
-"""The scroll gates' per-pixel part is this times its conv's output: Adam moves every weight by about the learning
-rate per update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster.
-Session 26: at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
-SCROLL_ACTION_GAIN = 100.0
-"""The same for the per-action part of the gates. Session 26, gain 10, 300 decoder updates at lr 3e-4: each move
-action had learnt to open the right gate (the view moving the other way), to only 0.03-0.08 of the 1 a scroll
-needs."""
-
-
-def scrolled_copies(frames: Tensor, px: int) -> Tensor:
-    """(N, C, H, W) -> (N, 4C, H, W): the frames moved `px` pixels right, left, down and up, the uncovered
-    border zero (what the view shows when the player moves one tile left, right, up and down)."""
-    h, w = frames.shape[-2:]
-    padded = F.pad(frames, (px, px, px, px))  # (N, C, H + 2px, W + 2px)
-    right = padded[..., px : px + h, : w]  # content moved right by px
-    left = padded[..., px : px + h, 2 * px :]
-    down = padded[..., : h, px : px + w]
-    up = padded[..., 2 * px :, px : px + w]
-    return torch.cat([right, left, down, up], dim=1)
-
-
 class DeltaTokenizer(BaseTokenizer):
     """Encodes the stochastic delta of (x_t, a_t) -> x_{t+1} into K tokens; decodes x_{t+1} from them."""
 
@@ -242,18 +220,17 @@ class DeltaTokenizer(BaseTokenizer):
             self.decoder = SkipFrameDecoder(decoder_in, c, config.encoder, self.frame_cnn.stage_widths)
         else:
             raise ValueError(f"unknown decoder {config.decoder!r}; choose 'paper' or 'unet'")
-        self.scroll_skip: nn.Conv2d | None = None
+        self.scroll_gates: ScrollGates | None = None
         if config.scroll_skip_px < 0 or config.scroll_skip_px >= FRAME_SIZE:
             raise ValueError(f"scroll_skip_px must be in [0, {FRAME_SIZE}), got {config.scroll_skip_px}")
         if config.scroll_skip_px:
             if config.decoder != "unet":
                 raise ValueError("scroll_skip_px needs decoder='unet' (its gates read the U-Net's last features)")
-            self.scroll_skip = nn.Conv2d(self.decoder.feature_width, 4, 3, padding=1)  # one gate per scroll
-            self.scroll_skip_action = nn.Embedding(a, 4)  # plus a per-action gate: a move scrolls one way
+            self.scroll_gates = ScrollGates(self.decoder.feature_width, a, self.tokens_per_frame * self.token_dim,
+                                            config.scroll_skip_px, config.scroll_region, config.scroll_still_box)
         self.apply(init_weights)
-        if self.scroll_skip is not None:  # off at init: the decoder computes what it did without it
-            for tensor in (self.scroll_skip.weight, self.scroll_skip.bias, self.scroll_skip_action.weight):
-                nn.init.zeros_(tensor)
+        if self.scroll_gates is not None:  # off at init: the decoder computes what it did without them
+            self.scroll_gates.zero_()
         if config.unit_scale_inputs:
             # Unit-norm codes through N(0, 1) weights give unit-variance token channels; N(0, 1) embeddings
             # give unit-variance action channels (nn.Embedding's own default).
@@ -292,16 +269,11 @@ class DeltaTokenizer(BaseTokenizer):
         latent = unpatchify(q, self.grid, self.config.latent_dim)  # (N, latent, 8, 8)
         dtype = frame_emb.dtype
         x = torch.cat([frame_emb, act.to(dtype), latent.to(dtype)], dim=1)  # (N, f + a + latent, 8, 8)
-        if self.scroll_skip is None:
+        if self.scroll_gates is None:
             out = self.decoder(x, skips) if skips else self.decoder(x)  # (N, 3, 64, 64)
-        else:  # per-pixel gates mix the decoder's output with the previous frame scrolled each way
+        else:  # gates mix the decoder's output with the previous frame scrolled each way
             h = self.decoder.features(x, skips)  # (N, width, 64, 64)
-            per_action = rearrange(self.scroll_skip_action(action), "n d -> n d 1 1")  # (N, 4, 1, 1)
-            gates = SCROLL_GATE_GAIN * self.scroll_skip(h) + SCROLL_ACTION_GAIN * per_action.to(h.dtype)
-            gates = rearrange(gates, "n (d one) h w -> n d one h w", one=1)  # (N, 4, 1, 64, 64)
-            moved = rearrange(scrolled_copies(prev, self.config.scroll_skip_px), "n (d c) h w -> n d c h w", d=4)
-            decoded = self.decoder.tail(h)  # (N, 3, 64, 64)
-            out = decoded + (gates * (moved.to(h.dtype) - decoded.unsqueeze(1))).sum(1)  # gate 1: the scroll
+            out = self.scroll_gates(self.decoder.tail(h), prev, h, action, q.to(h.dtype))  # (N, 3, 64, 64)
         return quantize_pixels(out) if clamp else out
 
 

@@ -28,7 +28,7 @@ MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
-SCROLL_SKIP_PREFIX = ("scroll_skip.", "scroll_skip_action.")
+SCROLL_SKIP_PREFIX = ("scroll_gates.",)
 """Tensors of a tokenizer's scroll gates (`TokenizerConfig.scroll_skip_px`)."""
 SEEDED_MARKER = "seeded_from.json"
 """File in a store's root written once `seed_store` has copied every episode: the source path and the frames

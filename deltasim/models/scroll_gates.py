@@ -1,0 +1,109 @@
+"""Beyond the paper: scroll gates let the Delta-tokenizer's decoder copy the previous frame moved one tile.
+
+When the Crafter player walks, the whole local view moves one tile the other way; the paper's decoder has to
+redraw it, and a small one redraws it blurred (session 26: no tree survives one decoding step after a scroll).
+`ScrollGates` mixes the decoder's output D with the previous frame moved `px` pixels each way:
+
+    x_hat = D + sum_d g_d * (shift_d(x_t) - D),        d in (right, left, down, up)
+
+Each gate g_d (N, 64, 64) is the sum of a per-pixel term read from the decoder's last features, a per-action
+term and a per-frame term read from the tokens and the action (whether the move happened is in the tokens:
+a move into a tree or water does not scroll), times a fixed mask of the pixels where a scroll can be right:
+the scrolling region (Crafter's local view, not the inventory below it) less the strip the scroll uncovers
+and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
+zero, so at init the decoder computes exactly what it did without the gates.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from einops import rearrange
+from torch import Tensor, nn
+
+from deltasim.models.token_grid import FRAME_SIZE
+
+PIXEL_GAIN = 10.0
+"""The per-pixel term is this times its conv's output: Adam moves every weight by about the learning rate per
+update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster.
+Session 26: at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
+ACTION_GAIN = 100.0
+"""The same for the per-action term. Session 26 (no mask, no token term): each move action learnt to open the
+right gate, to only 0.05-0.10 of the 1 a scroll needs: a move into an obstacle does not scroll."""
+TOKEN_HIDDEN = 64
+"""Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
+
+
+def scrolled_copies(frames: Tensor, px: int) -> Tensor:
+    """(N, C, H, W) -> (N, 4C, H, W): the frames moved `px` pixels right, left, down and up, the uncovered
+    border zero (what the view shows when the player moves one tile left, right, up and down)."""
+    h, w = frames.shape[-2:]
+    padded = F.pad(frames, (px, px, px, px))  # (N, C, H + 2px, W + 2px)
+    right = padded[..., px : px + h, :w]  # content moved right by px
+    left = padded[..., px : px + h, 2 * px :]
+    down = padded[..., :h, px : px + w]
+    up = padded[..., 2 * px :, px : px + w]
+    return torch.cat([right, left, down, up], dim=1)
+
+
+def scroll_masks(px: int, region: tuple[int, int, int, int], still: tuple[int, int, int, int]) -> Tensor:
+    """(4, 64, 64) bool: per direction (right, left, down, up), the pixels where the previous frame moved `px`
+    that way can show the next frame: inside `region` (top, bottom, left, right), less the strip of `region`
+    the move uncovers, less the `still` box (the player's tile) and that box moved `px` (its old sprite)."""
+    top, bottom, left, right = region
+    s_top, s_bottom, s_left, s_right = still
+    masks = torch.zeros(4, FRAME_SIZE, FRAME_SIZE, dtype=torch.bool)
+    masks[:, top:bottom, left:right] = True
+    masks[0, top:bottom, left : left + px] = False  # content moved right: the left strip is new
+    masks[1, top:bottom, right - px : right] = False
+    masks[2, top : top + px, left:right] = False
+    masks[3, bottom - px : bottom, left:right] = False
+    offsets = ((0, px), (0, -px), (px, 0), (-px, 0))  # (rows, columns) each direction moves content
+    for d, (dy, dx) in enumerate(offsets):
+        masks[d, s_top:s_bottom, s_left:s_right] = False
+        masks[d, max(s_top + dy, 0) : s_bottom + dy, max(s_left + dx, 0) : s_right + dx] = False
+    return masks
+
+
+class ScrollGates(nn.Module):
+    """The gates and the mix; see the module docstring. All three terms are zero-initialised."""
+
+    def __init__(
+        self,
+        feature_width: int,
+        num_actions: int,
+        token_features: int,
+        px: int,
+        region: tuple[int, int, int, int],
+        still: tuple[int, int, int, int],
+    ) -> None:
+        super().__init__()
+        self.px, self.num_actions = px, num_actions
+        self.pixel = nn.Conv2d(feature_width, 4, 3, padding=1)  # one gate per direction, per pixel
+        self.action = nn.Embedding(num_actions, 4)  # a move scrolls one way
+        self.tokens = nn.Sequential(  # did the move happen: the tokens say
+            nn.Linear(token_features + num_actions, TOKEN_HIDDEN), nn.SiLU(), nn.Linear(TOKEN_HIDDEN, 4)
+        )
+        self.register_buffer("masks", scroll_masks(px, region, still).float(), persistent=False)
+
+    def zero_(self) -> ScrollGates:
+        """Close every gate (the terms' output weights to zero); the decoder then computes as without them."""
+        for tensor in (self.pixel.weight, self.pixel.bias, self.action.weight, self.tokens[2].weight,
+                       self.tokens[2].bias):
+            nn.init.zeros_(tensor)
+        return self
+
+    def gates(self, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
+        """features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates (N, 4, 64, 64)."""
+        one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
+        per_frame = self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
+        per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
+        raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
+        return raw * self.masks.to(raw.dtype)
+
+    def forward(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
+        """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
+        x_hat (N, 3, 64, 64) = D + sum_d g_d (shift_d(prev) - D)."""
+        gates = rearrange(self.gates(features, action, q), "n d h w -> n d 1 h w")  # (N, 4, 1, 64, 64)
+        moved = rearrange(scrolled_copies(prev, self.px), "n (d c) h w -> n d c h w", d=4).to(decoded.dtype)
+        return decoded + (gates * (moved - decoded.unsqueeze(1))).sum(1)  # a gate of 1: the scroll
