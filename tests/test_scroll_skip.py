@@ -13,7 +13,7 @@ import torch
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.models.build import build_components
-from deltasim.models.scroll_gates import PIXEL_GAIN, scroll_masks, scrolled_copies
+from deltasim.models.scroll_gates import ACTION_GAIN, PIXEL_GAIN, scroll_masks, scrolled_copies
 from deltasim.models.tokenizer import DeltaTokenizer
 from deltasim.training.warm_start import load_weights
 
@@ -135,3 +135,22 @@ def test_a_config_written_before_the_field_builds_no_scroll_input() -> None:
         del data["tokenizer"][name]
     config = DeltaIrisConfig.from_json(json.dumps(data))
     assert config.tokenizer.scroll_skip_px == 0 and build_components(config).tokenizer.scroll_gates is None
+
+
+def test_the_still_gate_copies_the_previous_frame_and_needs_the_scroll_gates() -> None:
+    torch.manual_seed(0)
+    plain = build_components(tiny()).tokenizer.eval()
+    still = build_components(tiny(7, scroll_still_gate=True)).tokenizer
+    own = still.state_dict()
+    still.load_state_dict({**plain.state_dict(), **{k: v for k, v in own.items() if k.startswith("scroll_gates.")}})
+    gates = still.eval().scroll_gates
+    assert gates.pixel.weight.shape[0] == 5 and gates.masks.shape[0] == 5
+    gen = torch.Generator().manual_seed(3)
+    prev, action = torch.rand(2, 3, 64, 64, generator=gen), torch.randint(17, (2,), generator=gen)
+    q = torch.randn(2, plain.tokens_per_frame, plain.token_dim, generator=gen)
+    with torch.no_grad():
+        torch.testing.assert_close(still.decode(prev, action, q), plain.decode(prev, action, q))  # off at init
+        gates.action.weight[:, 4] = 0.5 / ACTION_GAIN  # half open for every action: halfway to the previous frame everywhere
+        torch.testing.assert_close(still.decode(prev, action, q), (plain.decode(prev, action, q) + prev) / 2)
+    with pytest.raises(ValueError, match="scroll_still_gate needs scroll_skip_px"):
+        DeltaTokenizer(tiny(0, scroll_still_gate=True).tokenizer)

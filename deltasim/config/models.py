@@ -69,6 +69,10 @@ class TokenizerConfig:
     do not move."""
     scroll_still_box: tuple[int, int, int, int] = (21, 28, 28, 35)
     """(top, bottom, left, right) pixels that stay in place while the view scrolls: Crafter's player tile."""
+    scroll_still_gate: bool = False
+    """With `scroll_skip_px` > 0: a fifth gate mixes in the previous frame unmoved, on every pixel (most of a
+    frame does not change in one step; without it the decoder redraws the still view and its trees drift away
+    over a few open-loop steps)."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
     encoder_sees_difference: bool = False

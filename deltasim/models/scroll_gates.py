@@ -11,7 +11,9 @@ term and a per-frame term read from the tokens and the action (whether the move 
 a move into a tree or water does not scroll), times a fixed mask of the pixels where a scroll can be right:
 the scrolling region (Crafter's local view, not the inventory below it) less the strip the scroll uncovers
 and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
-zero, so at init the decoder computes exactly what it did without the gates.
+zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
+mixes in the previous frame unmoved, on every pixel (most of a frame does not change from one step to the next;
+the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps).
 """
 
 from __future__ import annotations
@@ -75,16 +77,21 @@ class ScrollGates(nn.Module):
         token_features: int,
         px: int,
         region: tuple[int, int, int, int],
-        still: tuple[int, int, int, int],
+        still_box: tuple[int, int, int, int],
+        still: bool = False,
     ) -> None:
         super().__init__()
-        self.px, self.num_actions = px, num_actions
-        self.pixel = nn.Conv2d(feature_width, 4, 3, padding=1)  # one gate per direction, per pixel
-        self.action = nn.Embedding(num_actions, 4)  # a move scrolls one way
+        self.px, self.num_actions, self.still = px, num_actions, still
+        n = 5 if still else 4  # right, left, down, up [, unmoved]
+        self.pixel = nn.Conv2d(feature_width, n, 3, padding=1)  # one gate per direction, per pixel
+        self.action = nn.Embedding(num_actions, n)  # a move scrolls one way
         self.tokens = nn.Sequential(  # did the move happen: the tokens say
-            nn.Linear(token_features + num_actions, TOKEN_HIDDEN), nn.SiLU(), nn.Linear(TOKEN_HIDDEN, 4)
+            nn.Linear(token_features + num_actions, TOKEN_HIDDEN), nn.SiLU(), nn.Linear(TOKEN_HIDDEN, n)
         )
-        self.register_buffer("masks", scroll_masks(px, region, still).float(), persistent=False)
+        masks = scroll_masks(px, region, still_box)  # (4, 64, 64)
+        if still:
+            masks = torch.cat([masks, torch.ones_like(masks[:1])])  # the unmoved frame may be right anywhere
+        self.register_buffer("masks", masks.float(), persistent=False)
 
     def zero_(self) -> ScrollGates:
         """Close every gate (the terms' output weights to zero); the decoder then computes as without them."""
@@ -94,7 +101,7 @@ class ScrollGates(nn.Module):
         return self
 
     def gates(self, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
-        """features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates (N, 4, 64, 64)."""
+        """features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
         per_frame = self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
         per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
@@ -104,6 +111,9 @@ class ScrollGates(nn.Module):
     def forward(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
         """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
         x_hat (N, 3, 64, 64) = D + sum_d g_d (shift_d(prev) - D)."""
-        gates = rearrange(self.gates(features, action, q), "n d h w -> n d 1 h w")  # (N, 4, 1, 64, 64)
-        moved = rearrange(scrolled_copies(prev, self.px), "n (d c) h w -> n d c h w", d=4).to(decoded.dtype)
+        gates = rearrange(self.gates(features, action, q), "n d h w -> n d 1 h w")  # (N, 4 [+ 1], 1, 64, 64)
+        copies = scrolled_copies(prev, self.px)  # (N, 4C, 64, 64)
+        if self.still:
+            copies = torch.cat([copies, prev], dim=1)  # (N, 5C, 64, 64)
+        moved = rearrange(copies, "n (d c) h w -> n d c h w", c=prev.shape[1]).to(decoded.dtype)
         return decoded + (gates * (moved - decoded.unsqueeze(1))).sum(1)  # a gate of 1: the scroll

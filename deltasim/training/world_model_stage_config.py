@@ -40,6 +40,9 @@ class WorldModelStageConfig:
     """Beyond the paper: the decoder also sees the previous frame scrolled this many pixels each way
     (`TokenizerConfig.scroll_skip_px`; Crafter's tile is 7 px; needs the `unet` decoder, as the `cpu` preset's).
     With --init-from a tokenizer without it, the new input starts at zero, decoding exactly as before."""
+    tokenizer_scroll_still: bool = False
+    """With --tokenizer-scroll-skip: a fifth gate mixes in the previous frame unmoved
+    (`TokenizerConfig.scroll_still_gate`)."""
     tokenizer_lr: float | None = None
     """Peak learning rate of the tokenizer updates (default: the preset's; a fine-tune of a trained tokenizer may
     want less)."""
@@ -133,6 +136,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     config.tokenizer.frozen_encoder = stage.freeze_encoder
     if stage.tokenizer_scroll_skip is not None:
         config.tokenizer.scroll_skip_px = stage.tokenizer_scroll_skip
+    if stage.tokenizer_scroll_still:
+        config.tokenizer.scroll_still_gate = True
     if stage.tokenizer_lr is not None:
         config.tokenizer_optim.lr = stage.tokenizer_lr
     if stage.event_fraction is not None:
