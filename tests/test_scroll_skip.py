@@ -13,7 +13,7 @@ import torch
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.models.build import build_components
-from deltasim.models.scroll_gates import ACTION_GAIN, PIXEL_GAIN, scroll_masks, scrolled_copies
+from deltasim.models.scroll_gates import ACTION_GAIN, PIXEL_GAIN, TOKEN_GAIN, scroll_masks, scrolled_copies
 from deltasim.models.tokenizer import DeltaTokenizer
 from deltasim.training.warm_start import load_weights
 
@@ -74,7 +74,7 @@ def test_scroll_gates_start_off_and_train() -> None:
     gates = scrolled.scroll_gates
     with torch.no_grad():
         torch.testing.assert_close(scrolled.eval().decode(prev, action, q), plain.decode(prev, action, q))
-        gates.tokens[2].bias[1] = 1.0  # the per-frame gate "left" fully open: the scroll on its mask
+        gates.tokens[2].bias[1] = 1.0 / TOKEN_GAIN  # the per-frame gate "left" fully open: the scroll on its mask
         out, decoded = scrolled.decode(prev, action, q), plain.decode(prev, action, q)
         mask = gates.masks[1].bool()
         moved = scrolled_copies(prev, 7)[:, 3:6]  # the frame moved left

@@ -32,6 +32,9 @@ Session 26: at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updat
 ACTION_GAIN = 100.0
 """The same for the per-action term. Session 26 (no mask, no token term): each move action learnt to open the
 right gate, to only 0.05-0.10 of the 1 a scroll needs: a move into an obstacle does not scroll."""
+TOKEN_GAIN = 10.0
+"""The same for the per-frame term read from the tokens (its output layer starts at zero). Session 27, gain 1,
+600 decoder updates at lr 3e-4: on frames that scrolled it gave 0.04 of the gate, the per-action term 0.34."""
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
 
@@ -103,7 +106,7 @@ class ScrollGates(nn.Module):
     def gates(self, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
         """features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
-        per_frame = self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
+        per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
         per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
         raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
