@@ -13,7 +13,8 @@ the scrolling region (Crafter's local view, not the inventory below it) less the
 and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
 zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
 mixes in the previous frame unmoved, on every pixel (most of a frame does not change from one step to the next;
-the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps).
+the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps). With `match=True` the
+per-frame term also reads how near D is to each copy (D redraws a moved view blurred, but at the right place).
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ TOKEN_GAIN = 10.0
 600 decoder updates at lr 3e-4: on frames that scrolled it gave 0.04 of the gate, the per-action term 0.34."""
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
+MATCH_HIDDEN = 32
+"""Hidden units of the optional match term's MLP (how close D is to each copy, and the action -> the gates)."""
 
 
 def scrolled_copies(frames: Tensor, px: int) -> Tensor:
@@ -82,6 +85,7 @@ class ScrollGates(nn.Module):
         region: tuple[int, int, int, int],
         still_box: tuple[int, int, int, int],
         still: bool = False,
+        match: bool = False,
     ) -> None:
         super().__init__()
         self.px, self.num_actions, self.still = px, num_actions, still
@@ -95,28 +99,42 @@ class ScrollGates(nn.Module):
         if still:
             masks = torch.cat([masks, torch.ones_like(masks[:1])])  # the unmoved frame may be right anywhere
         self.register_buffer("masks", masks.float(), persistent=False)
+        self.match: nn.Sequential | None = None
+        if match:  # which copy the decoder's own output D is nearest to says which way the view moved
+            self.match = nn.Sequential(nn.Linear(n + num_actions, MATCH_HIDDEN), nn.SiLU(), nn.Linear(MATCH_HIDDEN, n))
 
     def zero_(self) -> ScrollGates:
         """Close every gate (the terms' output weights to zero); the decoder then computes as without them."""
-        for tensor in (self.pixel.weight, self.pixel.bias, self.action.weight, self.tokens[2].weight,
-                       self.tokens[2].bias):
+        outputs = [self.pixel, self.tokens[2]] + ([self.match[2]] if self.match is not None else [])
+        for tensor in [self.action.weight] + [t for layer in outputs for t in (layer.weight, layer.bias)]:
             nn.init.zeros_(tensor)
         return self
 
-    def gates(self, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
-        """features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates (N, 4 [+ 1], 64, 64)."""
+    def copies(self, prev: Tensor) -> Tensor:
+        """prev (N, C, 64, 64) -> (N, 4 [+ 1], C, 64, 64): the frame moved right, left, down, up [, unmoved]."""
+        copies = scrolled_copies(prev, self.px)  # (N, 4C, 64, 64)
+        if self.still:
+            copies = torch.cat([copies, prev], dim=1)  # (N, 5C, 64, 64)
+        return rearrange(copies, "n (d c) h w -> n d c h w", c=prev.shape[1])
+
+    def gates(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
+        """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
+        gates (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
         per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
         per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
+        if self.match is not None:  # log mean squared gap of D to each copy on its mask, relative to their mean
+            masks = self.masks.to(decoded.dtype)
+            gap = (decoded.detach().unsqueeze(1) - self.copies(prev).to(decoded.dtype)).square().mean(2)
+            gap = torch.log((gap * masks).sum((2, 3)) / masks.sum((1, 2)) + 1e-4)  # (N, 4 [+ 1])
+            gap = gap - gap.mean(1, keepdim=True)
+            per_frame = per_frame + TOKEN_GAIN * self.match(torch.cat([gap.to(q.dtype), one_hot], dim=1))
         raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
 
     def forward(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
         """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
         x_hat (N, 3, 64, 64) = D + sum_d g_d (shift_d(prev) - D)."""
-        gates = rearrange(self.gates(features, action, q), "n d h w -> n d 1 h w")  # (N, 4 [+ 1], 1, 64, 64)
-        copies = scrolled_copies(prev, self.px)  # (N, 4C, 64, 64)
-        if self.still:
-            copies = torch.cat([copies, prev], dim=1)  # (N, 5C, 64, 64)
-        moved = rearrange(copies, "n (d c) h w -> n d c h w", c=prev.shape[1]).to(decoded.dtype)
+        gates = rearrange(self.gates(decoded, prev, features, action, q), "n d h w -> n d 1 h w")
+        moved = self.copies(prev).to(decoded.dtype)  # (N, 4 [+ 1], 3, 64, 64)
         return decoded + (gates * (moved - decoded.unsqueeze(1))).sum(1)  # a gate of 1: the scroll
