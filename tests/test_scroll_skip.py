@@ -131,7 +131,7 @@ def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
 
 def test_a_config_written_before_the_field_builds_no_scroll_input() -> None:
     data = json.loads(make_config("tiny").to_json())
-    for name in ("scroll_skip_px", "scroll_region", "scroll_still_box", "scroll_still_gate", "scroll_match_gate"):
+    for name in ("scroll_skip_px", "scroll_region", "scroll_still_box", "scroll_still_gate", "scroll_target_gate"):
         del data["tokenizer"][name]
     config = DeltaIrisConfig.from_json(json.dumps(data))
     assert config.tokenizer.scroll_skip_px == 0 and build_components(config).tokenizer.scroll_gates is None
@@ -156,26 +156,29 @@ def test_the_still_gate_copies_the_previous_frame_and_needs_the_scroll_gates() -
         DeltaTokenizer(tiny(0, scroll_still_gate=True).tokenizer)
 
 
-def test_the_match_term_opens_the_gate_of_the_copy_the_decoder_drew() -> None:
-    """The match term reads how near D is to each copy: wired to prefer the nearest, it opens the gate of the
-    direction whose scrolled copy D equals; it starts at zero and gets a gradient."""
+def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
+    """The target term (whether the move happens: is the tile walked to free) reads the previous frame's four
+    tiles next to the player and nothing else; it starts at zero and gets a gradient."""
     torch.manual_seed(0)
-    tok = build_components(tiny(7, scroll_match_gate=True)).tokenizer.eval()
+    tok = build_components(tiny(7, scroll_target_gate=True)).tokenizer.eval()
     gates = tok.scroll_gates
     gen = torch.Generator().manual_seed(4)
     prev, action = torch.rand(2, 3, 64, 64, generator=gen), torch.randint(17, (2,), generator=gen)
     q = torch.randn(2, tok.tokens_per_frame, tok.token_dim, generator=gen)
     features = torch.randn(2, tok.decoder.feature_width, 64, 64, generator=gen)
-    drawn = scrolled_copies(prev, 7)[:, 3:6]  # D is the frame moved left, direction 1
-    assert gates.gates(drawn, prev, features, action, q).abs().max() == 0  # zero at init
+    decoded = torch.rand(2, 3, 64, 64, generator=gen)
+    assert gates.gates(decoded, prev, features, action, q).abs().max() == 0  # zero at init
     with torch.no_grad():
-        gates.match[0].weight.zero_()
-        gates.match[0].weight[:4, :4] = -torch.eye(4)  # hidden unit d: minus the gap to copy d
-        gates.match[2].weight.copy_(torch.eye(4, gates.match[2].weight.shape[1]) / TOKEN_GAIN)
-    per_frame = gates.gates(drawn, prev, features, action, q).amax((2, 3))  # (N, 4)
-    assert (per_frame.argmax(1) == 1).all()
+        gates.target[2].weight.normal_()
+        before = gates.gates(decoded, prev, features, action, q)
+        elsewhere = prev.clone()
+        elsewhere[:, :, 0:14, 0:14] = 0.0  # far from the player
+        torch.testing.assert_close(gates.gates(decoded, elsewhere, features, action, q), before)
+        left_tile = prev.clone()
+        left_tile[:, :, 21:28, 21:28] = 0.0  # the tile a move left walks to
+        assert (gates.gates(decoded, left_tile, features, action, q) - before).abs().max() > 1e-3
     gates.zero_()
     tok.train()
-    out = gates(drawn, prev, features, action, q)
+    out = gates(decoded, prev, features, action, q)
     (out - prev).square().mean().backward()
-    assert gates.match[2].weight.grad.abs().sum() > 0
+    assert gates.target[2].weight.grad.abs().sum() > 0

@@ -2,10 +2,10 @@
 # Session 27: session 26's decoder-only fine-tune (finetune_scroll.sh: the shipped tokenizer, encoder and codebook
 # frozen so the tokens and the world model stay valid, 600 updates at peak lr 3e-4 on runs/s23/agentmix) with
 # the masked scroll gates (`deltasim.models.scroll_gates`, 7 px) and the focus box weighted FOCUS (session 26: 5);
-# STILL=1 adds the fifth gate, the previous frame unmoved (`--tokenizer-scroll-still`); MATCH=1 the match term
-# (`--tokenizer-scroll-match`).
+# STILL=1 adds the fifth gate, the previous frame unmoved (`--tokenizer-scroll-still`); TARGET=1 the target term
+# (`--tokenizer-scroll-target`: the tiles next to the player).
 # Resumable: run it again after a kill. Out: runs/s27/NAME.tok.safetensors.
-#   [THREADS=N] [STILL=1] [MATCH=1] benchmarks/session27/finetune_gates.sh NAME FOCUS [UPDATES]
+#   [THREADS=N] [STILL=1] [TARGET=1] benchmarks/session27/finetune_gates.sh NAME FOCUS [UPDATES]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NAME=$1 FOCUS=$2 UPDATES=${3:-600}
@@ -15,7 +15,7 @@ uptime
 RESUME=()
 EXTRA=()
 if [ "${STILL:-0}" = 1 ]; then EXTRA+=(--tokenizer-scroll-still); fi
-if [ "${MATCH:-0}" = 1 ]; then EXTRA+=(--tokenizer-scroll-match); fi
+if [ "${TARGET:-0}" = 1 ]; then EXTRA+=(--tokenizer-scroll-target); fi
 if [ -d "$OUT.tok.safetensors.run" ]; then RESUME=(--resume); fi
 .venv/bin/python train_world_model.py --data runs/s23/agentmix --preset cpu --achievement-memory \
   --init-from checkpoints/crafter-cpu.safetensors --init-components tokenizer world_model \

@@ -73,11 +73,11 @@ class TokenizerConfig:
     """With `scroll_skip_px` > 0: a fifth gate mixes in the previous frame unmoved, on every pixel (most of a
     frame does not change in one step; without it the decoder redraws the still view and its trees drift away
     over a few open-loop steps)."""
-    scroll_match_gate: bool = False
-    """With `scroll_skip_px` > 0: the scroll gates' per-frame term also reads how near the decoder's own output is
-    to each scrolled copy of the previous frame (log mean squared gap on each mask; the decoder redraws a moved
-    view blurred but in the right place), so that a move into an obstacle, which does not scroll, keeps the gates
-    closed."""
+    scroll_target_gate: bool = False
+    """With `scroll_skip_px` > 0: the scroll gates' per-frame term also reads the previous frame's four tiles next
+    to `scroll_still_box` (Crafter moves the player, and scrolls the view, only if the tile it walks to is free),
+    so that a move into an obstacle keeps the gates closed. Session 27: without it the gates opened to 0.41 (median)
+    after real scrolls and 0.30 after blocked moves."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
     encoder_sees_difference: bool = False

@@ -13,8 +13,9 @@ the scrolling region (Crafter's local view, not the inventory below it) less the
 and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
 zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
 mixes in the previous frame unmoved, on every pixel (most of a frame does not change from one step to the next;
-the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps). With `match=True` the
-per-frame term also reads how near D is to each copy (D redraws a moved view blurred, but at the right place).
+the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps). With `target=True` the
+per-frame term also reads the previous frame's four tiles next to the player: Crafter moves the player (and
+scrolls the view) only if the tile it walks to is free grass, sand or path.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ TOKEN_GAIN = 10.0
 600 decoder updates at lr 3e-4: on frames that scrolled it gave 0.04 of the gate, the per-action term 0.34."""
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
-MATCH_HIDDEN = 32
-"""Hidden units of the optional match term's MLP (how close D is to each copy, and the action -> the gates)."""
+TARGET_HIDDEN = 64
+"""Hidden units of the optional target term's MLP (the previous frame's four tiles next to the player and the
+action -> the gates)."""
 
 
 def scrolled_copies(frames: Tensor, px: int) -> Tensor:
@@ -85,7 +87,7 @@ class ScrollGates(nn.Module):
         region: tuple[int, int, int, int],
         still_box: tuple[int, int, int, int],
         still: bool = False,
-        match: bool = False,
+        target: bool = False,
     ) -> None:
         super().__init__()
         self.px, self.num_actions, self.still = px, num_actions, still
@@ -99,13 +101,18 @@ class ScrollGates(nn.Module):
         if still:
             masks = torch.cat([masks, torch.ones_like(masks[:1])])  # the unmoved frame may be right anywhere
         self.register_buffer("masks", masks.float(), persistent=False)
-        self.match: nn.Sequential | None = None
-        if match:  # which copy the decoder's own output D is nearest to says which way the view moved
-            self.match = nn.Sequential(nn.Linear(n + num_actions, MATCH_HIDDEN), nn.SiLU(), nn.Linear(MATCH_HIDDEN, n))
+        top, bottom, left, right = still_box
+        self.neighbours = [(top + dy, bottom + dy, left + dx, right + dx)  # the tiles a move walks to
+                           for dy, dx in ((0, -px), (0, px), (-px, 0), (px, 0))]
+        self.target: nn.Sequential | None = None
+        if target:  # whether the move happens: is the tile it walks to free
+            tile = 3 * (bottom - top) * (right - left)
+            self.target = nn.Sequential(nn.Linear(4 * tile + num_actions, TARGET_HIDDEN), nn.SiLU(),
+                                        nn.Linear(TARGET_HIDDEN, n))
 
     def zero_(self) -> ScrollGates:
         """Close every gate (the terms' output weights to zero); the decoder then computes as without them."""
-        outputs = [self.pixel, self.tokens[2]] + ([self.match[2]] if self.match is not None else [])
+        outputs = [self.pixel, self.tokens[2]] + ([self.target[2]] if self.target is not None else [])
         for tensor in [self.action.weight] + [t for layer in outputs for t in (layer.weight, layer.bias)]:
             nn.init.zeros_(tensor)
         return self
@@ -123,12 +130,9 @@ class ScrollGates(nn.Module):
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
         per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
         per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
-        if self.match is not None:  # log mean squared gap of D to each copy on its mask, relative to their mean
-            masks = self.masks.to(decoded.dtype)
-            gap = (decoded.detach().unsqueeze(1) - self.copies(prev).to(decoded.dtype)).square().mean(2)
-            gap = torch.log((gap * masks).sum((2, 3)) / masks.sum((1, 2)) + 1e-4)  # (N, 4 [+ 1])
-            gap = gap - gap.mean(1, keepdim=True)
-            per_frame = per_frame + TOKEN_GAIN * self.match(torch.cat([gap.to(q.dtype), one_hot], dim=1))
+        if self.target is not None:  # the four tiles next to the player in the previous frame
+            tiles = [prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours]  # 4 x (N, 3 * 7 * 7)
+            per_frame = per_frame + TOKEN_GAIN * self.target(torch.cat([*tiles, one_hot.to(prev.dtype)], 1))
         raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
 

@@ -225,14 +225,14 @@ class DeltaTokenizer(BaseTokenizer):
             raise ValueError(f"scroll_skip_px must be in [0, {FRAME_SIZE}), got {config.scroll_skip_px}")
         if config.scroll_still_gate and not config.scroll_skip_px:
             raise ValueError("scroll_still_gate needs scroll_skip_px > 0 (it is a fifth scroll gate)")
-        if config.scroll_match_gate and not config.scroll_skip_px:
-            raise ValueError("scroll_match_gate needs scroll_skip_px > 0 (it is a term of the scroll gates)")
+        if config.scroll_target_gate and not config.scroll_skip_px:
+            raise ValueError("scroll_target_gate needs scroll_skip_px > 0 (it is a term of the scroll gates)")
         if config.scroll_skip_px:
             if config.decoder != "unet":
                 raise ValueError("scroll_skip_px needs decoder='unet' (its gates read the U-Net's last features)")
             self.scroll_gates = ScrollGates(self.decoder.feature_width, a, self.tokens_per_frame * self.token_dim,
                                             config.scroll_skip_px, config.scroll_region, config.scroll_still_box,
-                                            config.scroll_still_gate, config.scroll_match_gate)
+                                            config.scroll_still_gate, config.scroll_target_gate)
         self.apply(init_weights)
         if self.scroll_gates is not None:  # off at init: the decoder computes what it did without them
             self.scroll_gates.zero_()

@@ -43,9 +43,9 @@ class WorldModelStageConfig:
     tokenizer_scroll_still: bool = False
     """With --tokenizer-scroll-skip: a fifth gate mixes in the previous frame unmoved
     (`TokenizerConfig.scroll_still_gate`)."""
-    tokenizer_scroll_match: bool = False
-    """With --tokenizer-scroll-skip: the gates also read how near the decoder's output is to each scrolled copy
-    (`TokenizerConfig.scroll_match_gate`)."""
+    tokenizer_scroll_target: bool = False
+    """With --tokenizer-scroll-skip: the gates also read the previous frame's tiles next to the player
+    (`TokenizerConfig.scroll_target_gate`)."""
     tokenizer_lr: float | None = None
     """Peak learning rate of the tokenizer updates (default: the preset's; a fine-tune of a trained tokenizer may
     want less)."""
@@ -141,8 +141,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.tokenizer.scroll_skip_px = stage.tokenizer_scroll_skip
     if stage.tokenizer_scroll_still:
         config.tokenizer.scroll_still_gate = True
-    if stage.tokenizer_scroll_match:
-        config.tokenizer.scroll_match_gate = True
+    if stage.tokenizer_scroll_target:
+        config.tokenizer.scroll_target_gate = True
     if stage.tokenizer_lr is not None:
         config.tokenizer_optim.lr = stage.tokenizer_lr
     if stage.event_fraction is not None:
