@@ -39,6 +39,9 @@ TOKEN_GAIN = 10.0
 600 decoder updates at lr 3e-4: on frames that scrolled it gave 0.04 of the gate, the per-action term 0.34."""
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
+TARGET_GAIN = 100.0
+"""The same for the target term. Session 27, gain 10, 600 updates: it gave 0.02 of the gate after real scrolls
+and 0.01 after blocked moves (the per-action term 0.38 after both): too slow to learn from ~2 scrolls a batch."""
 TARGET_HIDDEN = 64
 """Hidden units of the optional target term's MLP (the previous frame's four tiles next to the player and the
 action -> the gates)."""
@@ -132,7 +135,7 @@ class ScrollGates(nn.Module):
         per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
         if self.target is not None:  # the four tiles next to the player in the previous frame
             tiles = [prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours]  # 4 x (N, 3 * 7 * 7)
-            per_frame = per_frame + TOKEN_GAIN * self.target(torch.cat([*tiles, one_hot.to(prev.dtype)], 1))
+            per_frame = per_frame + TARGET_GAIN * self.target(torch.cat([*tiles, one_hot.to(prev.dtype)], 1))
         raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
 
