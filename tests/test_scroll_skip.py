@@ -157,8 +157,9 @@ def test_the_still_gate_copies_the_previous_frame_and_needs_the_scroll_gates() -
 
 
 def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
-    """The target term (whether the move happens: is the tile walked to free) reads the previous frame's four
-    tiles next to the player and nothing else; it starts at zero and gets a gradient."""
+    """The target term (whether the move happens: is the tile walked to free) scales the per-action term by what
+    the previous frame's four tiles next to the player show, and reads nothing else; it starts at zero and gets
+    a gradient."""
     torch.manual_seed(0)
     tok = build_components(tiny(7, scroll_target_gate=True)).tokenizer.eval()
     gates = tok.scroll_gates
@@ -169,8 +170,11 @@ def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
     decoded = torch.rand(2, 3, 64, 64, generator=gen)
     assert gates.gates(decoded, prev, features, action, q).abs().max() == 0  # zero at init
     with torch.no_grad():
+        gates.action.weight.normal_()
+        plain = gates.gates(decoded, prev, features, action, q)
         gates.target[2].weight.normal_()
         before = gates.gates(decoded, prev, features, action, q)
+        assert (before - plain).abs().max() > 1e-3
         elsewhere = prev.clone()
         elsewhere[:, :, 0:14, 0:14] = 0.0  # far from the player
         torch.testing.assert_close(gates.gates(decoded, elsewhere, features, action, q), before)
@@ -178,6 +182,8 @@ def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
         left_tile[:, :, 21:28, 21:28] = 0.0  # the tile a move left walks to
         assert (gates.gates(decoded, left_tile, features, action, q) - before).abs().max() > 1e-3
     gates.zero_()
+    with torch.no_grad():
+        gates.action.weight.fill_(0.1)  # the factor learns once the per-action term has opened
     tok.train()
     out = gates(decoded, prev, features, action, q)
     (out - prev).square().mean().backward()

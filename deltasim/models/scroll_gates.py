@@ -14,8 +14,9 @@ and the player's tile, which stays in the middle, and the tile its old sprite la
 zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
 mixes in the previous frame unmoved, on every pixel (most of a frame does not change from one step to the next;
 the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps). With `target=True` the
-per-frame term also reads the previous frame's four tiles next to the player: Crafter moves the player (and
-scrolls the view) only if the tile it walks to is free grass, sand or path.
+per-action term of direction d is scaled by (1 + f(tile_d)), f read from the previous frame's tile next to the
+player on the side it walks to: Crafter moves the player (and scrolls the view) only if that tile is free grass,
+sand or path.
 """
 
 from __future__ import annotations
@@ -40,11 +41,10 @@ TOKEN_GAIN = 10.0
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
 TARGET_GAIN = 100.0
-"""The same for the target term. Session 27, gain 10, 600 updates: it gave 0.02 of the gate after real scrolls
-and 0.01 after blocked moves (the per-action term 0.38 after both): too slow to learn from ~2 scrolls a batch."""
-TARGET_HIDDEN = 64
-"""Hidden units of the optional target term's MLP (the previous frame's four tiles next to the player and the
-action -> the gates)."""
+"""The same for the target term's factor. Session 27, as an added term (an MLP of the four tiles and the action,
+gains 10 and 100, 600 updates): it gave 0.02-0.06 of the gate after real scrolls and after blocked moves alike."""
+TARGET_HIDDEN = 32
+"""Hidden units of the optional target term's MLP (one tile -> how free it is)."""
 
 
 def scrolled_copies(frames: Tensor, px: int) -> Tensor:
@@ -108,10 +108,9 @@ class ScrollGates(nn.Module):
         self.neighbours = [(top + dy, bottom + dy, left + dx, right + dx)  # the tiles a move walks to
                            for dy, dx in ((0, -px), (0, px), (-px, 0), (px, 0))]
         self.target: nn.Sequential | None = None
-        if target:  # whether the move happens: is the tile it walks to free
+        if target:  # whether the move happens: is the tile it walks to free (one classifier for the four tiles)
             tile = 3 * (bottom - top) * (right - left)
-            self.target = nn.Sequential(nn.Linear(4 * tile + num_actions, TARGET_HIDDEN), nn.SiLU(),
-                                        nn.Linear(TARGET_HIDDEN, n))
+            self.target = nn.Sequential(nn.Linear(tile, TARGET_HIDDEN), nn.SiLU(), nn.Linear(TARGET_HIDDEN, 1))
 
     def zero_(self) -> ScrollGates:
         """Close every gate (the terms' output weights to zero); the decoder then computes as without them."""
@@ -132,10 +131,13 @@ class ScrollGates(nn.Module):
         gates (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
         per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
-        per_frame = per_frame + ACTION_GAIN * self.action(action).to(q.dtype)
-        if self.target is not None:  # the four tiles next to the player in the previous frame
-            tiles = [prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours]  # 4 x (N, 3 * 7 * 7)
-            per_frame = per_frame + TARGET_GAIN * self.target(torch.cat([*tiles, one_hot.to(prev.dtype)], 1))
+        per_action = ACTION_GAIN * self.action(action).to(q.dtype)  # (N, 4 [+ 1])
+        if self.target is not None:  # scaled by how free the tile walked to is, per direction
+            tiles = torch.stack([prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours], 1)
+            free = TARGET_GAIN * self.target(tiles.to(q.dtype)).squeeze(-1)  # (N, 4): left, right, up, down
+            free = F.pad(free, (0, per_action.shape[1] - 4))  # the unmoved copy's gate is not scaled
+            per_action = per_action * (1 + free)
+        per_frame = per_frame + per_action
         raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
 
