@@ -8,7 +8,9 @@ real next frame on d's mask (`scroll_masks`: the local view less the uncovered s
 within 4 grey levels at every pixel while the unmoved frame does not (a creature in view breaks the match, so
 this undercounts scrolls). Reports, for scrolled and other transitions: their count, the frame MSE of the
 decoding against copying the previous frame, and (for a tokenizer with gates) the mean gate of each direction on
-its mask, the right direction's apart. Bootstrap intervals over transitions (`rollout_fidelity.bootstrap`).
+its mask, the right direction's apart; and the gate of the move's direction after Crafter's move actions (1-4:
+left, right, up, down) that left the masked view unchanged (a move into an obstacle), which should stay shut.
+Bootstrap intervals over transitions (`rollout_fidelity.bootstrap`).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ def main() -> None:
     store = EpisodeStore.open(args.store)
     tokens = TokenCache(tokenizer, store, "cpu")
     rows = {"scrolled": [], "other": []}  # per transition: (decoded mse, copy mse, right gate, other gates)
+    blocked: list[float] = []  # the gate of the move's direction after a move that did not scroll
     for episode in store.ids("test", complete_only=True):
         data = store.read(episode, 0, store.info(episode).length)
         frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0
@@ -77,6 +80,9 @@ def main() -> None:
             others = [g for k, g in enumerate(mean_gate) if k != d]
             rows["scrolled" if scrolled else "other"].append((dec_mse[t].item(), copy_mse[t].item(), right,
                                                               float(np.mean(others))))
+            move = int(actions[t]) - 1  # Crafter: moving left moves the view's content right, ...
+            if 0 <= move < 4 and not scrolled and (prev[t] - nxt[t]).abs()[:, masks[move]].max() < MATCH:
+                blocked.append(mean_gate[move])
     rng = np.random.default_rng(0)
     result = {"ckpt": str(args.ckpt), "store": str(args.store), "gates": tokenizer.scroll_gates is not None}
     for kind, values in rows.items():
@@ -86,6 +92,8 @@ def main() -> None:
         if kind == "scrolled":
             result[kind]["right_gate"] = bootstrap(a[:, 2], rng, rounds=2000)
         result[kind]["other_gates"] = float(a[:, 3].mean())
+    result["blocked_moves"] = {"transitions": len(blocked),
+                               "gate": bootstrap(np.array(blocked), rng, rounds=2000) if blocked else None}
     print(json.dumps(result, indent=1))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

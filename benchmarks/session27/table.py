@@ -16,6 +16,8 @@ ROWS = {
     "control": ("session26_control", "+ 600 decoder updates, no gates (session 26's control)"),
     "mask7": ("session27_mask7", "+ 600 decoder updates, masked scroll gates"),
     "gainstill7": ("session27_gainstill7", "+ 600 updates, masked gates, token gain 10, still gate"),
+    "target7": ("session27_target7", "+ 600 updates, as gainstill7 + target term (an added MLP, gain 10; commit 492c3e2)"),
+    "target7m": ("session27_target7m", "+ 600 updates, as gainstill7 + target factor (1 + f(tile walked to))"),
 }
 """gate_probe name -> (wood_frames result stem, row label)."""
 AGES = ("1", "2", "3", "5", "8", "15")
@@ -28,7 +30,7 @@ def interval(values: list[float], scale: float = 1e3) -> str:
 
 
 def main() -> None:
-    print("| tokenizer | one step, view scrolled: MSE x1e3 (copy) | gate of the scroll | one step, other: MSE x1e3 "
+    print("| tokenizer | one step, view scrolled: MSE x1e3 (copy) | gate of the scroll / after a blocked move | one step, other: MSE x1e3 "
           "(copy) | trees kept at age " + " / ".join(AGES) + " | one step: trees kept, still / scrolled | real "
           "wood steps: trees next to the player kept |")
     print("|---|---|---|---|---|---|---|")
@@ -39,6 +41,9 @@ def main() -> None:
         p, w = json.loads(probe_path.read_text()), json.loads(wood_path.read_text())
         s, o = p["scrolled"], p["other"]
         gate = f"{s['right_gate'][0]:.2f}" if p["gates"] else "–"
+        if p["gates"]:
+            blocked = p.get("blocked_moves", {}).get("gate")
+            gate += f" / {blocked[0]:.2f}" if blocked else " / –"
         ages = w["tree_tiles_by_age"]
         kept = " / ".join(f"{ages[a]['kept_in_decoded'] / ages[a]['real']:.2f}" for a in AGES)
         still, moved = w["one_step_trees"]["view_still"], w["one_step_trees"]["view_scrolled"]
