@@ -168,19 +168,19 @@ def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
     q = torch.randn(2, tok.tokens_per_frame, tok.token_dim, generator=gen)
     features = torch.randn(2, tok.decoder.feature_width, 64, 64, generator=gen)
     decoded = torch.rand(2, 3, 64, 64, generator=gen)
-    assert gates.gates(decoded, prev, features, action, q).abs().max() == 0  # zero at init
+    assert gates.gates(prev, features, action, q).abs().max() == 0  # zero at init
     with torch.no_grad():
         gates.action.weight.normal_()
-        plain = gates.gates(decoded, prev, features, action, q)
+        plain = gates.gates(prev, features, action, q)
         gates.target[2].weight.normal_()
-        before = gates.gates(decoded, prev, features, action, q)
+        before = gates.gates(prev, features, action, q)
         assert (before - plain).abs().max() > 1e-3
         elsewhere = prev.clone()
         elsewhere[:, :, 0:14, 0:14] = 0.0  # far from the player
-        torch.testing.assert_close(gates.gates(decoded, elsewhere, features, action, q), before)
+        torch.testing.assert_close(gates.gates(elsewhere, features, action, q), before)
         left_tile = prev.clone()
         left_tile[:, :, 21:28, 21:28] = 0.0  # the tile a move left walks to
-        assert (gates.gates(decoded, left_tile, features, action, q) - before).abs().max() > 1e-3
+        assert (gates.gates(left_tile, features, action, q) - before).abs().max() > 1e-3
     gates.zero_()
     with torch.no_grad():
         gates.action.weight.fill_(0.1)  # the factor learns once the per-action term has opened

@@ -51,7 +51,7 @@ def main() -> None:
     gates_seen: list[torch.Tensor] = []
     if tokenizer.scroll_gates is not None:  # record the gates of every decoding
         tokenizer.scroll_gates.register_forward_hook(
-            lambda module, inputs, _: gates_seen.append(module.gates(*inputs).detach()))
+            lambda module, inputs, _: gates_seen.append(module.gates(*inputs[1:]).detach()))
     store = EpisodeStore.open(args.store)
     tokens = TokenCache(tokenizer, store, "cpu")
     rows = {"scrolled": [], "other": []}  # per transition: (decoded mse, copy mse, right gate, other gates)

@@ -7,8 +7,7 @@ redraw it, and a small one redraws it blurred (session 26: no tree survives one 
     x_hat = D + sum_d g_d * (shift_d(x_t) - D),        d in (right, left, down, up)
 
 Each gate g_d (N, 64, 64) is the sum of a per-pixel term read from the decoder's last features, a per-action
-term and a per-frame term read from the tokens and the action (whether the move happened is in the tokens:
-a move into a tree or water does not scroll), times a fixed mask of the pixels where a scroll can be right:
+term and a per-frame term read from the tokens and the action, times a fixed mask of the pixels where a scroll can be right:
 the scrolling region (Crafter's local view, not the inventory below it) less the strip the scroll uncovers
 and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
 zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
@@ -16,7 +15,8 @@ mixes in the previous frame unmoved, on every pixel (most of a frame does not ch
 the decoder redraws it, and a tree it drew a little wrong drifts away over a few steps). With `target=True` the
 per-action term of direction d is scaled by (1 + f(tile_d)), f read from the previous frame's tile next to the
 player on the side it walks to: Crafter moves the player (and scrolls the view) only if that tile is free grass,
-sand or path.
+sand or path, and a move into a tree, water or a cow leaves the view where it was (session 27: without the
+factor the gates opened as far after such a move as after a real scroll; the tokens term did not learn to tell).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def scroll_masks(px: int, region: tuple[int, int, int, int], still: tuple[int, i
 
 
 class ScrollGates(nn.Module):
-    """The gates and the mix; see the module docstring. All three terms are zero-initialised."""
+    """The gates and the mix; see the module docstring. Every term is zero-initialised."""
 
     def __init__(
         self,
@@ -126,11 +126,11 @@ class ScrollGates(nn.Module):
             copies = torch.cat([copies, prev], dim=1)  # (N, 5C, 64, 64)
         return rearrange(copies, "n (d c) h w -> n d c h w", c=prev.shape[1])
 
-    def gates(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
-        """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
-        gates (N, 4 [+ 1], 64, 64)."""
+    def gates(self, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
+        """prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates
+        (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
-        per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))  # (N, 4)
+        per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))
         per_action = ACTION_GAIN * self.action(action).to(q.dtype)  # (N, 4 [+ 1])
         if self.target is not None:  # scaled by how free the tile walked to is, per direction
             tiles = torch.stack([prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours], 1)
@@ -144,6 +144,6 @@ class ScrollGates(nn.Module):
     def forward(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:
         """decoded D and prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) ->
         x_hat (N, 3, 64, 64) = D + sum_d g_d (shift_d(prev) - D)."""
-        gates = rearrange(self.gates(decoded, prev, features, action, q), "n d h w -> n d 1 h w")
+        gates = rearrange(self.gates(prev, features, action, q), "n d h w -> n d 1 h w")
         moved = self.copies(prev).to(decoded.dtype)  # (N, 4 [+ 1], 3, 64, 64)
         return decoded + (gates * (moved - decoded.unsqueeze(1))).sum(1)  # a gate of 1: the scroll
