@@ -74,10 +74,11 @@ class TokenizerConfig:
     frame does not change in one step; without it the decoder redraws the still view and its trees drift away
     over a few open-loop steps)."""
     scroll_target_gate: bool = False
-    """With `scroll_skip_px` > 0: the scroll gates' per-frame term also reads the previous frame's four tiles next
-    to `scroll_still_box` (Crafter moves the player, and scrolls the view, only if the tile it walks to is free),
-    so that a move into an obstacle keeps the gates closed. Session 27: without it the gates opened to 0.41 (median)
-    after real scrolls and 0.30 after blocked moves."""
+    """With `scroll_skip_px` > 0: each direction's per-action gate term is scaled by 1 + f(tile), f a small MLP of
+    the previous frame's tile next to `scroll_still_box` on the side the move walks to (Crafter moves the player,
+    and scrolls the view, only if that tile is free), so that a move into an obstacle keeps the gates closed.
+    Session 27 (600 decoder updates): without it the gates opened 0.40 after real scrolls and 0.35 after
+    blocked moves; with it 0.65 and 0.07."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
     encoder_sees_difference: bool = False

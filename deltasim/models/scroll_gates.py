@@ -7,8 +7,8 @@ redraw it, and a small one redraws it blurred (session 26: no tree survives one 
     x_hat = D + sum_d g_d * (shift_d(x_t) - D),        d in (right, left, down, up)
 
 Each gate g_d (N, 64, 64) is the sum of a per-pixel term read from the decoder's last features, a per-action
-term and a per-frame term read from the tokens and the action, times a fixed mask of the pixels where a scroll can be right:
-the scrolling region (Crafter's local view, not the inventory below it) less the strip the scroll uncovers
+term and a per-frame term read from the tokens and the action, times a fixed mask of the pixels where a scroll
+can be right: the scrolling region (Crafter's local view, not the inventory below it) less the strip the scroll uncovers
 and the player's tile, which stays in the middle, and the tile its old sprite lands on. Every term starts at
 zero, so at init the decoder computes exactly what it did without the gates. With `still=True` a fifth gate
 mixes in the previous frame unmoved, on every pixel (most of a frame does not change from one step to the next;
@@ -97,7 +97,7 @@ class ScrollGates(nn.Module):
         n = 5 if still else 4  # right, left, down, up [, unmoved]
         self.pixel = nn.Conv2d(feature_width, n, 3, padding=1)  # one gate per direction, per pixel
         self.action = nn.Embedding(num_actions, n)  # a move scrolls one way
-        self.tokens = nn.Sequential(  # did the move happen: the tokens say
+        self.tokens = nn.Sequential(  # per frame from the tokens (session 27: it learnt next to nothing)
             nn.Linear(token_features + num_actions, TOKEN_HIDDEN), nn.SiLU(), nn.Linear(TOKEN_HIDDEN, n)
         )
         masks = scroll_masks(px, region, still_box)  # (4, 64, 64)
