@@ -13,7 +13,7 @@ import torch
 from deltasim.checkpoint import load_checkpoint, save_checkpoint
 from deltasim.config import DeltaIrisConfig, make_config
 from deltasim.models.build import build_components
-from deltasim.models.scroll_gates import ACTION_GAIN, PIXEL_GAIN, TOKEN_GAIN, scroll_masks, scrolled_copies
+from deltasim.models.scroll_gates import scroll_masks, scrolled_copies
 from deltasim.models.tokenizer import DeltaTokenizer
 from deltasim.training.warm_start import load_weights
 
@@ -74,14 +74,14 @@ def test_scroll_gates_start_off_and_train() -> None:
     gates = scrolled.scroll_gates
     with torch.no_grad():
         torch.testing.assert_close(scrolled.eval().decode(prev, action, q), plain.decode(prev, action, q))
-        gates.tokens[2].bias[1] = 1.0 / TOKEN_GAIN  # the per-frame gate "left" fully open: the scroll on its mask
+        gates.tokens[2].bias[1] = 1.0 / gates.token_gain  # the per-frame gate "left" fully open: the scroll on its mask
         out, decoded = scrolled.decode(prev, action, q), plain.decode(prev, action, q)
         mask = gates.masks[1].bool()
         moved = scrolled_copies(prev, 7)[:, 3:6]  # the frame moved left
         torch.testing.assert_close(out[:, :, mask], moved[:, :, mask])  # the scrolled frame, exactly
         torch.testing.assert_close(out[:, :, ~mask], decoded[:, :, ~mask])  # the decoder's, off the mask
         gates.tokens[2].bias.zero_()
-        gates.pixel.bias[1] = 1.0 / PIXEL_GAIN  # the per-pixel term open everywhere: masked the same way
+        gates.pixel.bias[1] = 1.0 / gates.pixel_gain  # the per-pixel term open everywhere: masked the same way
         torch.testing.assert_close(scrolled.decode(prev, action, q), out)
         gates.pixel.bias.zero_()
     scrolled.train()
@@ -97,6 +97,8 @@ def test_scroll_skip_needs_the_unet_decoder_and_a_sane_shift() -> None:
     for bad in (-1, 64):
         with pytest.raises(ValueError, match="scroll_skip_px must be in"):
             DeltaTokenizer(tiny(bad).tokenizer)
+    with pytest.raises(ValueError, match="scroll_gains must be"):
+        DeltaTokenizer(tiny(7, scroll_gains=(10.0, 100.0)).tokenizer)
 
 
 def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
@@ -131,7 +133,8 @@ def test_a_tokenizer_without_it_warm_starts_one_with_it(tmp_path) -> None:
 
 def test_a_config_written_before_the_field_builds_no_scroll_input() -> None:
     data = json.loads(make_config("tiny").to_json())
-    for name in ("scroll_skip_px", "scroll_region", "scroll_still_box", "scroll_still_gate", "scroll_target_gate"):
+    for name in ("scroll_skip_px", "scroll_region", "scroll_still_box", "scroll_still_gate", "scroll_target_gate",
+                 "scroll_gains"):
         del data["tokenizer"][name]
     config = DeltaIrisConfig.from_json(json.dumps(data))
     assert config.tokenizer.scroll_skip_px == 0 and build_components(config).tokenizer.scroll_gates is None
@@ -150,7 +153,7 @@ def test_the_still_gate_copies_the_previous_frame_and_needs_the_scroll_gates() -
     q = torch.randn(2, plain.tokens_per_frame, plain.token_dim, generator=gen)
     with torch.no_grad():
         torch.testing.assert_close(still.decode(prev, action, q), plain.decode(prev, action, q))  # off at init
-        gates.action.weight[:, 4] = 0.5 / ACTION_GAIN  # half open for every action: halfway to the previous frame everywhere
+        gates.action.weight[:, 4] = 0.5 / gates.action_gain  # half open for every action: halfway to the previous frame everywhere
         torch.testing.assert_close(still.decode(prev, action, q), (plain.decode(prev, action, q) + prev) / 2)
     with pytest.raises(ValueError, match="scroll_still_gate needs scroll_skip_px"):
         DeltaTokenizer(tiny(0, scroll_still_gate=True).tokenizer)
@@ -188,3 +191,30 @@ def test_the_target_term_reads_the_tiles_next_to_the_player() -> None:
     out = gates(decoded, prev, features, action, q)
     (out - prev).square().mean().backward()
     assert gates.target[2].weight.grad.abs().sum() > 0
+
+
+def test_the_gains_are_saved_with_the_checkpoint_and_decide_the_decoding(tmp_path) -> None:
+    """Gate weights decode only with the gains they were trained with: a file saved with other gains loads back
+    with them (not the defaults), and the same weights under the default gains decode differently."""
+    torch.manual_seed(0)
+    config = tiny(7, scroll_still_gate=True, scroll_gains=(1.0, 5.0, 1.0, 2.0))
+    components = build_components(config)
+    tok = components.tokenizer.eval()
+    gates = tok.scroll_gates
+    assert (gates.pixel_gain, gates.action_gain, gates.token_gain, gates.target_gain) == (1.0, 5.0, 1.0, 2.0)
+    gen = torch.Generator().manual_seed(5)
+    prev, action = torch.rand(2, 3, 64, 64, generator=gen), torch.randint(17, (2,), generator=gen)
+    q = torch.randn(2, tok.tokens_per_frame, tok.token_dim, generator=gen)
+    with torch.no_grad():
+        gates.action.weight[:, 4] = 0.1  # the still gate 5 x 0.1 = half open under these gains
+        expected = tok.decode(prev, action, q)
+    saved = save_checkpoint(tmp_path / "gains.safetensors", config, components.modules())
+    loaded = load_checkpoint(saved)
+    assert tuple(loaded.config.tokenizer.scroll_gains) == (1.0, 5.0, 1.0, 2.0)
+    again = build_components(loaded.config).tokenizer.eval()
+    default = build_components(tiny(7, scroll_still_gate=True)).tokenizer.eval()
+    loaded.load_into("tokenizer", again)
+    default.load_state_dict(tok.state_dict())
+    with torch.no_grad():
+        torch.testing.assert_close(again.decode(prev, action, q), expected)
+        assert (default.decode(prev, action, q) - expected).abs().max() > 0.05  # gate 100 x 0.1: not the same

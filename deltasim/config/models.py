@@ -79,6 +79,13 @@ class TokenizerConfig:
     and scrolls the view, only if that tile is free), so that a move into an obstacle keeps the gates closed.
     Session 27 (600 decoder updates): without it the gates opened 0.40 after real scrolls and 0.35 after
     blocked moves; with it 0.65 and 0.07."""
+    scroll_gains: tuple[float, float, float, float] = (10.0, 100.0, 10.0, 100.0)
+    """With `scroll_skip_px` > 0: (pixel, action, tokens, target) multipliers of the gate terms: each term is this
+    times its layer's output. Adam moves every weight by about the learning rate per update whatever the gradient's
+    size, so a gain makes a zero-initialised gate open that much faster (session 26: at gain 1 and lr 3e-4 the
+    gates stayed below 0.01 after 300 decoder updates). Saved with the checkpoint: the gate weights decode only with
+    the gains they were trained with. Session 27 (600 updates): the tokens term gave 0.02-0.04 of a gate at 10 and
+    1, the action term 0.34 at 100; the target factor at 100 separated real from blocked moves."""
     action_channels: int = 4
     """Channels of the 8x8 action embedding fed to the decoder (delta only)."""
     encoder_sees_difference: bool = False

@@ -28,21 +28,8 @@ from torch import Tensor, nn
 
 from deltasim.models.token_grid import FRAME_SIZE
 
-PIXEL_GAIN = 10.0
-"""The per-pixel term is this times its conv's output: Adam moves every weight by about the learning rate per
-update whatever the gradient's size, so the gain makes the gates (zero at init) open that much faster.
-Session 26: at gain 1 and lr 3e-4 they stayed below 0.01 after 300 decoder updates."""
-ACTION_GAIN = 100.0
-"""The same for the per-action term. Session 26 (no mask, no token term): each move action learnt to open the
-right gate, to only 0.05-0.10 of the 1 a scroll needs: a move into an obstacle does not scroll."""
-TOKEN_GAIN = 10.0
-"""The same for the per-frame term read from the tokens (its output layer starts at zero). Session 27, gain 1,
-600 decoder updates at lr 3e-4: on frames that scrolled it gave 0.04 of the gate, the per-action term 0.34."""
 TOKEN_HIDDEN = 64
 """Hidden units of the per-frame term's MLP (tokens and action -> 4 gates)."""
-TARGET_GAIN = 100.0
-"""The same for the target term's factor. Session 27, as an added term (an MLP of the four tiles and the action,
-gains 10 and 100, 600 updates): it gave 0.02-0.06 of the gate after real scrolls and after blocked moves alike."""
 TARGET_HIDDEN = 32
 """Hidden units of the optional target term's MLP (one tile -> how free it is)."""
 
@@ -91,9 +78,11 @@ class ScrollGates(nn.Module):
         still_box: tuple[int, int, int, int],
         still: bool = False,
         target: bool = False,
+        gains: tuple[float, float, float, float] = (10.0, 100.0, 10.0, 100.0),
     ) -> None:
         super().__init__()
         self.px, self.num_actions, self.still = px, num_actions, still
+        self.pixel_gain, self.action_gain, self.token_gain, self.target_gain = gains  # `TokenizerConfig.scroll_gains`
         n = 5 if still else 4  # right, left, down, up [, unmoved]
         self.pixel = nn.Conv2d(feature_width, n, 3, padding=1)  # one gate per direction, per pixel
         self.action = nn.Embedding(num_actions, n)  # a move scrolls one way
@@ -130,15 +119,15 @@ class ScrollGates(nn.Module):
         """prev (N, 3, 64, 64), features (N, F, 64, 64), action (N,), q (N, K, token_dim) -> gates
         (N, 4 [+ 1], 64, 64)."""
         one_hot = F.one_hot(action, self.num_actions).to(q.dtype)
-        per_frame = TOKEN_GAIN * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))
-        per_action = ACTION_GAIN * self.action(action).to(q.dtype)  # (N, 4 [+ 1])
+        per_frame = self.token_gain * self.tokens(torch.cat([rearrange(q, "n k e -> n (k e)"), one_hot], dim=1))
+        per_action = self.action_gain * self.action(action).to(q.dtype)  # (N, 4 [+ 1])
         if self.target is not None:  # scaled by how free the tile walked to is, per direction
             tiles = torch.stack([prev[:, :, t:b, l:r].flatten(1) - 0.5 for t, b, l, r in self.neighbours], 1)
-            free = TARGET_GAIN * self.target(tiles.to(q.dtype)).squeeze(-1)  # (N, 4): left, right, up, down
+            free = self.target_gain * self.target(tiles.to(q.dtype)).squeeze(-1)  # (N, 4): left, right, up, down
             free = F.pad(free, (0, per_action.shape[1] - 4))  # the unmoved copy's gate is not scaled
             per_action = per_action * (1 + free)
         per_frame = per_frame + per_action
-        raw = PIXEL_GAIN * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
+        raw = self.pixel_gain * self.pixel(features) + rearrange(per_frame, "n d -> n d 1 1").to(features.dtype)
         return raw * self.masks.to(raw.dtype)
 
     def forward(self, decoded: Tensor, prev: Tensor, features: Tensor, action: Tensor, q: Tensor) -> Tensor:

@@ -228,11 +228,14 @@ class DeltaTokenizer(BaseTokenizer):
         if config.scroll_target_gate and not config.scroll_skip_px:
             raise ValueError("scroll_target_gate needs scroll_skip_px > 0 (it is a term of the scroll gates)")
         if config.scroll_skip_px:
+            if len(config.scroll_gains) != 4:
+                raise ValueError(f"scroll_gains must be (pixel, action, tokens, target), got {config.scroll_gains}")
             if config.decoder != "unet":
                 raise ValueError("scroll_skip_px needs decoder='unet' (its gates read the U-Net's last features)")
             self.scroll_gates = ScrollGates(self.decoder.feature_width, a, self.tokens_per_frame * self.token_dim,
                                             config.scroll_skip_px, config.scroll_region, config.scroll_still_box,
-                                            config.scroll_still_gate, config.scroll_target_gate)
+                                            config.scroll_still_gate, config.scroll_target_gate,
+                                            tuple(config.scroll_gains))
         self.apply(init_weights)
         if self.scroll_gates is not None:  # off at init: the decoder computes what it did without them
             self.scroll_gates.zero_()
