@@ -66,7 +66,8 @@ def scroll_masks(px: int, region: tuple[int, int, int, int], still: tuple[int, i
 
 
 class ScrollGates(nn.Module):
-    """The gates and the mix; see the module docstring. Every term is zero-initialised."""
+    """The gates and the mix; see the module docstring. Every term is zero-initialised; `still`, `target` and
+    `gains` are `TokenizerConfig.scroll_still_gate`, `scroll_target_gate` and `scroll_gains`."""
 
     def __init__(
         self,
@@ -76,9 +77,9 @@ class ScrollGates(nn.Module):
         px: int,
         region: tuple[int, int, int, int],
         still_box: tuple[int, int, int, int],
-        still: bool = False,
-        target: bool = False,
-        gains: tuple[float, float, float, float] = (10.0, 100.0, 10.0, 100.0),
+        still: bool,
+        target: bool,
+        gains: tuple[float, float, float, float],
     ) -> None:
         super().__init__()
         self.px, self.num_actions, self.still = px, num_actions, still
