@@ -16,12 +16,13 @@ ROWS = {"s23_shipped": "shipped (session 22)", "s27_mask7": "shipped + masked-ga
         "s27_target7m": "shipped + target-factor decoder (target7m)"}
 
 
-def main() -> None:
+def print_table(rows: dict[str, str]) -> None:
+    """A markdown row per result-file stem in `rows` (stem -> label) whose file exists."""
     print("| dream (same 512 segments) | frame MSE h = 1 / 5 / 15 (copying: 0.0046 / 0.0139 / 0.0262) | tokenizer L2, "
           "true tokens | positive rewards found (of 218), precision | negative (of 220), precision | deaths within "
           "one step (of 38) | unlocks found (of 161) |")
     print("|---|---|---|---|---|---|---|")
-    for stem, label in ROWS.items():
+    for stem, label in rows.items():
         path = RESULTS / f"rollout_fidelity_agent_data_{stem}.json"
         if not path.is_file():
             continue
@@ -32,6 +33,10 @@ def main() -> None:
               f"({rw['positive_recall']:.2f}), {rw['positive_precision']:.2f} | {rw['negative_hits']:.0f} "
               f"({rw['negative_recall']:.2f}), {rw['negative_precision']:.2f} | {ends['hits']:.0f} | "
               f"{rw['achievement_recall']:.2f} |")
+
+
+def main() -> None:
+    print_table(ROWS)
 
 
 if __name__ == "__main__":
