@@ -47,6 +47,10 @@ class Collect:
     (0: no bursts)."""
     burst_rate: float = 0.0
     """Probability per step and env of starting a random burst of `--burst-length` actions."""
+    craft_prob: float = 0.0
+    """Beyond the paper (crafter): per-step probability of making a wood tool where the game allows one (a table
+    next to the player, wood in hand; `deltasim.data.tool_crafts.ToolCrafts`) instead of the policy's action,
+    so the store holds tools made (0: never)."""
     threads: int | None = None
     """torch intra-op threads of the agent (default: the cores not busy with other work; README "Threads")."""
     length: int | None = None
@@ -88,6 +92,10 @@ class Collect:
             raise SystemExit("--burst-length and --burst-rate go together: set both or neither")
         if self.burst_length > 0 and self.epsilon == 1.0:
             raise SystemExit("random bursts interrupt an agent: pass --epsilon < 1 and --agent-ckpt PATH")
+        if not 0.0 <= self.craft_prob <= 1.0:
+            raise SystemExit(f"--craft-prob must be in [0, 1], got {self.craft_prob}")
+        if self.craft_prob > 0 and self.env != "crafter":
+            raise SystemExit(f"--craft-prob makes Crafter's wood tools: it needs --env crafter, got {self.env!r}")
         # the store split is only where episodes go: every env follows its train protocol
         env_kwargs = split_env_kwargs(self.env, "train", self.length)  # atari: --length is max_raw_frames
         try:
@@ -114,6 +122,10 @@ class Collect:
                     from deltasim.data.policies import RandomBursts
 
                     policy = RandomBursts(policy, self.burst_rate, self.burst_length, num_actions, seed=self.seed + 1)
+            if self.craft_prob > 0:
+                from deltasim.data.tool_crafts import ToolCrafts
+
+                policy = ToolCrafts(policy, self.craft_prob, seed=self.seed + 2)
             flush = self.flush_every if self.flush_every > 0 else None
             report = Collector(envs, store, split=self.split, flush_every=flush).collect(
                 policy, num_steps=self.steps, progress=self.progress

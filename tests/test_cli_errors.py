@@ -120,6 +120,10 @@ def test_collect_with_an_agent_and_epsilon(tmp_path, tiny_ckpt, capsys) -> None:
     with pytest.raises(SystemExit, match="--agent-ckpt"):
         main([*base, "--out", str(tmp_path / "x"), "--epsilon", "0.5"])
     assert main([*base, "--out", str(tmp_path / "y"), "--epsilon", "0.5", "--agent-ckpt", str(tiny_ckpt)]) == 2
+    for bad in (["--craft-prob", "2"], ["--env", "atari:Pong", "--craft-prob", "0.5"]):
+        with pytest.raises(SystemExit, match="--craft-prob"):
+            main([*base, "--out", str(tmp_path / "z"), *bad])
+    assert main([*base, "--out", str(tmp_path / "crafts"), "--craft-prob", "1"]) == 0  # random play: a valid run
     assert "actor_critic" in capsys.readouterr().err  # the tiny checkpoint has no agent
 
 
@@ -131,10 +135,10 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
                                world_model_steps=2, agent_updates=3, agent_batch=5, entropy_weight=0.01,
                                agent_starts_newest=7, agent_horizon=30, collect_epsilon=0.1, event_fraction=0.25,
                                collect_burst_length=30, collect_burst_rate=0.03, agent_late_fraction=0.5,
-                               agent_late_from=140, collect_fight_prob=0.5)
+                               agent_late_from=140, collect_fight_prob=0.5, collect_craft_prob=0.75)
     _, config, _, _ = resolve_run(options)
     assert (config.actor_critic.late_start_fraction, config.actor_critic.late_start_step) == (0.5, 140)
-    assert config.dyna.fight_prob == 0.5
+    assert config.dyna.fight_prob == 0.5 and config.dyna.craft_prob == 0.75
     assert config.actor_critic.horizon == 30 and config.dyna.epsilon == 0.1
     assert (config.dyna.burst_length, config.dyna.burst_rate) == (30, 0.03)
     assert config.sampler.event_fraction == 0.25
@@ -149,6 +153,8 @@ def test_train_agent_budget_options_reach_the_config(tmp_path) -> None:
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "s", agent_updates=-1))
     with pytest.raises(ValueError, match="--agent-horizon must be >= 1"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "u", agent_horizon=0))
+    with pytest.raises(ValueError, match="--collect-craft-prob is a fraction"):
+        resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "y", collect_craft_prob=1.5))
     with pytest.raises(ValueError, match="--collect-fight-prob is a fraction"):
         resolve_run(TrainAgentConfig(preset="tiny", run_dir=tmp_path / "x", collect_fight_prob=1.5))
     with pytest.raises(ValueError, match="--agent-late-fraction is a fraction"):

@@ -132,6 +132,10 @@ class DynaConfig:
     (`deltasim.data.zombie_fights.ZombieFights`), so the world model sees zombies killed; 0: never."""
     fight_steps: int = 12
     """Longest fight of `fight_prob` in steps (five bare-handed hits kill a zombie)."""
+    craft_prob: float = 0.0
+    """Beyond the paper (Crafter): per-step probability that the collecting agent makes a wood tool where the game
+    allows it (a table next to it, wood in hand; `deltasim.data.tool_crafts.ToolCrafts`), so the world model sees
+    tools made; 0: never."""
     vectorization: Literal["sync", "async"] = "async"
     """`async`: one worker process per real env; `sync`: all envs in the training process."""
     env_length: int | None = None

@@ -46,6 +46,20 @@ def adjacent_zombie_direction(env: crafter.Env) -> np.ndarray:
     return np.array(steps[0] if steps else (0, 0), dtype=np.int64)
 
 
+def table_nearby(env: crafter.Env) -> bool:
+    """Whether a table stands in the 3x3 tiles around the player: the game's own test for making a tool there
+    (`crafter.objects.Player._make`, `world.nearby(pos, 1)`)."""
+    materials, _ = env._world.nearby(env._player.pos, 1)
+    return "table" in materials
+
+
+def facing_material(env: crafter.Env) -> str:
+    """The material of the tile the player faces (`"tree"`, `"grass"`, ...; `"none"` past the world's edge)."""
+    player = env._player
+    material, _ = env._world[np.asarray(player.pos) + np.asarray(player.facing)]
+    return material or "none"
+
+
 def numba_active() -> bool:
     """Whether crafter's terrain noise (opensimplex) runs numba-compiled (reset ~0.05 s, not ~0.8 s)."""
     from opensimplex import internals
@@ -59,8 +73,9 @@ class CrafterEnv(gymnasium.Env):
     Observations are uint8 `(size, size, 3)` frames, actions `Discrete(17)`. `info` carries
     `achievements` (name -> cumulative count this episode), `inventory` (name -> count),
     `achievements_vector` (int64 `(22,)` counts in the order of `ACHIEVEMENTS`), `discount`
-    (0.0 after death, else 1.0), `player_pos` and `adjacent_zombie` (`adjacent_zombie_direction`: privileged
-    state for data-collection tools such as `deltasim.data.zombie_fights`, never an agent's input).
+    (0.0 after death, else 1.0), `player_pos`, `adjacent_zombie` (`adjacent_zombie_direction`), `table_nearby`
+    (`table_nearby`) and `facing_material` (`facing_material`): privileged state for data-collection tools such as
+    `deltasim.data.zombie_fights` and `deltasim.data.tool_crafts`, never an agent's input.
 
     Args:
         size: observation side length in pixels (crafter's `size`).
@@ -160,4 +175,6 @@ class CrafterEnv(gymnasium.Env):
             "discount": discount,
             "player_pos": np.array(player.pos, dtype=np.int64),
             "adjacent_zombie": adjacent_zombie_direction(self._env),
+            "table_nearby": table_nearby(self._env),
+            "facing_material": facing_material(self._env),
         }

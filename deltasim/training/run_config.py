@@ -81,6 +81,10 @@ class TrainAgentConfig:
     collect_fight_prob: float | None = None
     """Collection override, beyond the paper (Crafter): probability that the collecting agent fights a zombie
     next to it (`DynaConfig.fight_prob`, `deltasim.data.zombie_fights`; presets: 0); at most 1."""
+    collect_craft_prob: float | None = None
+    """Collection override, beyond the paper (Crafter): per-step probability that the collecting agent makes a
+    wood tool where the game allows it (`DynaConfig.craft_prob`, `deltasim.data.tool_crafts`; presets: 0); at
+    most 1."""
     entropy_weight: float | None = None
     """Agent override: weight of the policy-entropy bonus (`ActorCriticConfig.entropy_weight`; presets: 0.001)."""
     sb3_ent_coef: float | None = None
@@ -152,6 +156,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "collect_burst_length": ("dyna", "burst_length", 0),
     "collect_burst_rate": ("dyna", "burst_rate", 0),
     "collect_fight_prob": ("dyna", "fight_prob", 0),
+    "collect_craft_prob": ("dyna", "craft_prob", 0),
     "entropy_weight": ("actor_critic", "entropy_weight", 0),
     "sb3_ent_coef": ("dyna", "sb3_entropy_coef", 0),
     "sb3_dream_horizon": ("dyna", "sb3_dream_horizon", 1),
@@ -179,7 +184,7 @@ def apply_budget(options: TrainAgentConfig, config: DeltaIrisConfig) -> None:
         if value < least:
             raise ValueError(f"--{name.replace('_', '-')} must be >= {least}, got {value}")
         if name in ("collect_epsilon", "collect_burst_rate", "event_fraction", "agent_late_fraction",
-                    "collect_fight_prob") and value > 1:
+                    "collect_fight_prob", "collect_craft_prob") and value > 1:
             raise ValueError(f"--{name.replace('_', '-')} is a fraction, at most 1, got {value}")
         setattr(getattr(config, section), field_name, value)
     if (config.dyna.burst_length > 0) != (config.dyna.burst_rate > 0):
