@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Session 29: does the craft-rich store teach the world model to make tools? The shipped world model fine-tuned 600
 # more updates on runs/s29/craftmix (wm_crafts) and, for control, the same 600 updates on runs/s23/agentmix alone
-# (wm_more), each scored with head_diagnostics.py (the unlock head at the real crafts of the held-out craft episodes,
-# real and open-loop decoded frames) and its dream from live states (event_ceiling.py, 64 unseen worlds).
+# (wm_more), each scored with head_diagnostics.py (the unlock head at the real crafts of the held-out craft episodes
+# of craft_probe.sh, real and open-loop decoded frames).
 #   benchmarks/session29/craft_finetunes.sh crafts|more
 set -euo pipefail
 cd "$(dirname "$0")/../.."
