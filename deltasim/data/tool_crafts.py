@@ -30,13 +30,9 @@ TABLE_WOOD = int(crafter.constants.place["table"]["uses"]["wood"])
 """Wood a table costs (a wood tool costs one)."""
 
 
-def _per_env(infos: dict, key: str, n: int) -> np.ndarray | None:
-    """A vector env's `infos[key]` with rows its `_key` mask leaves out zeroed; None when absent."""
-    value = infos.get(key)
-    if value is None:
-        return None
-    mask = np.asarray(infos.get(f"_{key}", True), dtype=bool)
-    return np.where(np.broadcast_to(mask, (n,)), np.asarray(value), 0)
+def _seen(infos: dict, key: str, n: int) -> np.ndarray:
+    """(N,) bool: the envs whose `infos[key]` a vector env filled in (its `_key` mask; all of them without one)."""
+    return np.broadcast_to(np.asarray(infos.get(f"_{key}", True), dtype=bool), (n,))
 
 
 class ToolCrafts:
@@ -91,8 +87,8 @@ class ToolCrafts:
         else:
             n = len(np.atleast_1d(table))
             rows = _inventory_rows(inventory, infos.get("_inventory"), n)  # (N, 3) wood, pickaxes, swords
-            table = _per_env(infos, "table_nearby", n).astype(bool)
-            seen = np.broadcast_to(np.asarray(infos.get("_table_nearby", True), dtype=bool), (n,))
+            seen = _seen(infos, "table_nearby", n)
+            table = seen & np.asarray(table, dtype=bool).reshape(n)
             self.able = table & (rows[:, 0] >= 1)
             self.can_place = seen & ~table & (rows[:, 0] >= TABLE_WOOD + 1)
             facing = infos.get("facing_material")
