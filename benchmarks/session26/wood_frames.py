@@ -67,6 +67,22 @@ def classify_tiles(frames: np.ndarray, textures: np.ndarray) -> np.ndarray:
     return err.argmin(-1)
 
 
+def spread(items: list, rows: int) -> list:
+    """At most `rows` of `items` (already sorted), evenly spaced from the first to the last."""
+    if len(items) <= rows:
+        return items
+    return [items[i] for i in np.linspace(0, len(items) - 1, rows).round().astype(int)]
+
+
+def save_pairs(pairs: list[tuple[torch.Tensor, torch.Tensor]], png: Path, scale: int) -> None:
+    """A PNG of (3, H, W) float [0, 1] image pairs, one row each, real | decoded, enlarged `scale` times (nearest)."""
+    tiles = [torch.cat([r, torch.ones(3, r.shape[1], 2), f], dim=2) for r, f in pairs]  # real | decoded
+    pad = torch.ones(3, 2, tiles[0].shape[2])
+    grid = torch.cat([t for tile in tiles for t in (tile, pad)], dim=1)  # rows stacked
+    image = (grid.permute(1, 2, 0).clamp(0, 1).numpy() * 255).round().astype(np.uint8)
+    Image.fromarray(image).resize((image.shape[1] * scale, image.shape[0] * scale), Image.NEAREST).save(png)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("ckpt", type=Path)
@@ -147,14 +163,8 @@ def main() -> None:
     print(json.dumps(result, indent=1))
     args.png.parent.mkdir(parents=True, exist_ok=True)
     args.png.with_suffix(".json").write_text(json.dumps(result, indent=1))
-    chosen = sorted(crops, key=lambda c: c[0])
-    if len(chosen) > args.rows:  # spread over the ages
-        chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, args.rows).round().astype(int)]
-    tiles = [torch.cat([r, torch.ones(3, r.shape[1], 2), f], dim=2) for _, r, f in chosen]  # real | decoded
-    pad = torch.ones(3, 2, tiles[0].shape[2])
-    grid = torch.cat([t for tile in tiles for t in (tile, pad)], dim=1)  # rows stacked
-    image = (grid.permute(1, 2, 0).clamp(0, 1).numpy() * 255).round().astype(np.uint8)
-    Image.fromarray(image).resize((image.shape[1] * 4, image.shape[0] * 4), Image.NEAREST).save(args.png)
+    chosen = spread(sorted(crops, key=lambda c: c[0]), args.rows)  # spread over the ages
+    save_pairs([(r, f) for _, r, f in chosen], args.png, scale=4)
     print(f"wrote {args.png} and {args.png.with_suffix('.json')} (ages of the rows: {[c[0] for c in chosen]})")
 
 

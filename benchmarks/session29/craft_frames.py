@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image
 
 from deltasim.checkpoint import load_checkpoint
 from deltasim.data.store import EpisodeStore
@@ -36,7 +35,7 @@ from deltasim.training.decoded_frame_cache import DecodedFrameCache
 from deltasim.training.token_cache import TokenCache
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session26"))
-from wood_frames import MATERIALS, PLAYER, UNIT, classify_tiles, material_textures  # noqa: E402
+from wood_frames import MATERIALS, PLAYER, UNIT, classify_tiles, material_textures, save_pairs, spread  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 EVENTS = ("collect_wood", "place_table", "make_wood_pickaxe", "make_wood_sword")
@@ -146,14 +145,8 @@ def main() -> None:
     args.png.with_suffix(".json").write_text(json.dumps(result, indent=1))
     if not crops:
         return
-    chosen = sorted(crops, key=lambda c: c[1])
-    if len(chosen) > args.rows:  # spread over the ages
-        chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, args.rows).round().astype(int)]
-    rows = [torch.cat([r, torch.ones(3, 64, 2), f], dim=2) for _, _, r, f in chosen]  # real | decoded
-    pad = torch.ones(3, 2, rows[0].shape[2])
-    grid = torch.cat([t for row in rows for t in (row, pad)], dim=1)  # rows stacked
-    image = (grid.permute(1, 2, 0).clamp(0, 1).numpy() * 255).round().astype(np.uint8)
-    Image.fromarray(image).resize((image.shape[1] * 3, image.shape[0] * 3), Image.NEAREST).save(args.png)
+    chosen = spread(sorted(crops, key=lambda c: c[1]), args.rows)  # spread over the ages
+    save_pairs([(r, f) for _, _, r, f in chosen], args.png, scale=3)
     print(f"wrote {args.png} (rows: {[(c[0], c[1]) for c in chosen]})")
 
 
