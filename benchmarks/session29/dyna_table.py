@@ -2,7 +2,8 @@
 episodes per world set (eval seeds 1234 and 999, `agent_eval.py`) of the epoch files of session 29's Dyna run from
 session 28's file (`session29/dyna_new_file.sh`) and of its control, session 23's same loop from session 22's file
 (`session23/dyna_continue.sh`, same store and seed), beside session 22's file itself (session 22's agent, which
-session 28's file carries unchanged), with the mean real success % of the wood chain and a few others.
+session 28's file carries unchanged), with the mean real success % of the wood chain and a few others. Session 30's
+rows: the same loop from session 28's file with the crafting collector on (`session30/dyna_crafts.sh`).
 
     .venv/bin/python benchmarks/session29/dyna_table.py
 """
@@ -17,6 +18,8 @@ ROWS = {"session 22's agent (shipped since; session 23's scoring)": "agent_eval_
 ROWS |= {f"control (session 23, from session 22's file), epoch {e}": f"agent_eval_session23_dyna_e{e}_seed{{}}.json"
          for e in (6, 9, 12)}
 ROWS |= {f"from session 28's file (session 29), epoch {e}": f"agent_eval_session29_dyna_e{e}_seed{{}}.json"
+         for e in (3, 6, 9, 12)}
+ROWS |= {f"the same with the crafting collector (session 30), epoch {e}": f"agent_eval_session30_dyna_e{e}_seed{{}}.json"
          for e in (3, 6, 9, 12)}
 SEEDS = (1234, 999)
 SHOWN = ("collect_wood", "place_table", "make_wood_pickaxe", "make_wood_sword", "collect_drink", "eat_cow",
