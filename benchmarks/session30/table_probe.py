@@ -3,6 +3,9 @@
     .venv/bin/python benchmarks/session30/table_probe.py CKPT --train runs/s30/craftmix_train \
         --test runs/s29/craftonly [--out benchmarks/results/table_probe_session30_shipped.json]
 
+`--train` of session 30: `session29/craft_store.py runs/s30/craftmix_train runs/s29/craftmix --split train` (the
+craft episodes of session 29's craft-rich store's training split); `--test`: `session29/craft_probe.sh`'s store.
+
 Session 29 found the unlock head giving a held-out wood pickaxe or sword 0.02-0.05 probability even with the real
 frames as input, while it gives its own ~10 training examples of each 0.35-0.40: it memorised them. Crafter makes a
 wood tool when the player holds wood and a table stands in the 3x3 tiles around it, so the head has to read both
