@@ -187,7 +187,7 @@ def main() -> None:
     ckpt = load_checkpoint(args.ckpt)
     components = build_components(ckpt.config)
     for name in ("tokenizer", "world_model"):
-        ckpt.load_into(name, components.__getattribute__(name))
+        ckpt.load_into(name, getattr(components, name))
     train, test = (cached_features(components, store, args.max_frames, args.cache / f"{args.out.stem}.{split}.npz")
                    for split, store in (("train", args.train), ("test", args.test)))
     day_tr, day_te = train["bright"] >= args.min_brightness, test["bright"] >= args.min_brightness
