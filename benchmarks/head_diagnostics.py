@@ -56,6 +56,22 @@ def test_episodes(store: EpisodeStore, cache: TokenCache):
         yield episode, length, data, cache.episode_tokens(episode), frames, torch.from_numpy(data["actions"]).long()
 
 
+def windows(length: int, tokens: torch.Tensor):
+    """The teacher-forcing windows of an episode of `length` steps with true tokens (L-1, K): (lo, hi, ids
+    (1, hi - lo, K) with the window's true tokens and zeros past the episode's last transition, scored: the
+    slice of the window whose steps it scores). Window [lo, lo + 20) scores [lo + 10, lo + 20); the first all,
+    so every step is scored once with 10 to 19 blocks of context."""
+    for lo in range(0, length, WINDOW // 2):
+        hi = min(length, lo + WINDOW)
+        n = hi - lo
+        ids = torch.zeros(1, n, tokens.shape[1], dtype=torch.long)
+        m = min(n - 1, tokens.shape[0] - lo)
+        ids[0, :m] = tokens[lo:lo + m]
+        yield lo, hi, ids, slice(0 if lo == 0 else WINDOW // 2, n)
+        if hi == length:
+            return
+
+
 @torch.no_grad()
 def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.ndarray]:
     """Per held-out step: real reward and end, the heads' mean reward and P(end) with `inputs` frames."""
@@ -64,12 +80,8 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
     out: dict[str, list] = {"reward": [], "end": [], "pred_reward": [], "pred_end": []}
     memory = wm.num_achievements > 0
     for episode, length, data, tokens, frames, actions in test_episodes(store, cache):
-        for lo in range(0, length, WINDOW // 2):  # window [lo, lo + 20) scores [lo + 10, lo + 20); the first all
-            hi = min(length, lo + WINDOW)
-            n = hi - lo
-            ids = torch.zeros(1, n, tokens.shape[1], dtype=torch.long)
-            m = min(n - 1, tokens.shape[0] - lo)
-            ids[0, :m] = tokens[lo:lo + m]
+        for lo, hi, ids, scored in windows(length, tokens):
+            n, m = hi - lo, min(hi - lo - 1, tokens.shape[0] - lo)
             seen = frames[lo:hi].clone()
             if inputs != "real":
                 prev = seen[0:1]
@@ -82,7 +94,6 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
                 bits = segment_bits(store.info(episode).unlock_steps, lo, n)
                 unlocked = torch.from_numpy(bits[0])[None]
             heads = wm(seen[None], actions[None, lo:hi], ids, unlocked=unlocked)
-            scored = slice(0 if lo == 0 else WINDOW // 2, n)
             pay = wm.expected_rewards(heads.logits_rewards)
             if memory:  # + the expected number of unlocks among the achievements still open
                 p_unlock = torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks)) * ~unlocked
@@ -99,8 +110,6 @@ def head_outputs(components, store: EpisodeStore, inputs: str) -> dict[str, np.n
             out["pred_end"].append(ends[scored].numpy())
             out["reward"].append(data["rewards"][lo:hi][scored])
             out["end"].append(data["terminated"][lo:hi][scored].astype(bool))
-            if hi == length:
-                break
     return {k: np.concatenate(v) for k, v in out.items()}
 
 

@@ -13,7 +13,7 @@ from the world model's state at the action position. Two questions tell a repres
 head that never learnt to use it: can a linear probe, trained on many labelled frames, read "table next to the
 player" and "can make a tool" (table next to it and wood >= 1) from (a) the I-token (`WorldModel.embed_frame` of the
 real frame) and (b) the transformer's state at the action position (teacher forcing on the real frames and true
-tokens, windows of 20 steps as `head_diagnostics.py`); and at the steps where the action was a tool-making one,
+tokens, `head_diagnostics.py`'s windows of 20 steps); and at the steps where the action was a tool-making one,
 does the probe's "can make a tool" score tell the presses that made a tool from those that did not better than the
 unlock head's own probability does? Reference: the same probes on the real frame's raw pixels of the 3x3 tiles
 around the player (what the label is read from).
@@ -45,13 +45,14 @@ from deltasim.models.build import build_components
 from deltasim.models.reward_readout import calibrated_unlock_logits
 from deltasim.training.token_cache import TokenCache
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session26"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session29"))
 from craft_frames import wood_counts, wood_slot_references  # noqa: E402
+from head_diagnostics import test_episodes, windows  # noqa: E402
 from wood_frames import MATERIALS, PLAYER, UNIT, classify_tiles, material_textures  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
-WINDOW = 20
 TOOLS = {ACTION_NAMES.index(f"make_wood_{t}"): ACHIEVEMENTS.index(f"make_wood_{t}") for t in ("pickaxe", "sword")}
 
 
@@ -67,31 +68,22 @@ def features(components, store: EpisodeStore, max_frames: int) -> dict[str, np.n
                                              "made_tool")}
     (r0, r1), (c0, c1) = ((UNIT * (p - 1), UNIT * (p + 2)) for p in PLAYER)  # the 3x3 tiles around the player
     frames_seen = 0
-    for episode in store.ids("test", complete_only=True):
+    for episode, length, _, tokens, frames, actions in test_episodes(store, cache):
         info = store.info(episode)
-        data = store.read(episode, 0, info.length)
-        frames = rearrange(torch.from_numpy(data["frames"]), "t h w c -> t c h w").float() / 255.0  # (L, 3, 64, 64)
-        actions = torch.from_numpy(data["actions"]).long()  # (L,)
-        tokens = cache.episode_tokens(episode)  # (L-1, K)
         tiles = classify_tiles(frames.numpy(), textures) == table  # (L, 7, 9)
         near = np.array([any(t[rc] for rc in around) for t in tiles])  # (L,)
         wood = wood_counts(frames.numpy(), references)  # (L,)
-        made = np.zeros(info.length, bool)
+        made = np.zeros(length, bool)
         for name in ("make_wood_pickaxe", "make_wood_sword"):
-            made[[s for s in (info.event_steps or {}).get(name, []) if s < info.length]] = True
-        for lo in range(0, info.length, WINDOW // 2):
-            hi = min(info.length, lo + WINDOW)
+            made[[s for s in (info.event_steps or {}).get(name, []) if s < length]] = True
+        for lo, hi, ids, scored in windows(length, tokens):
             n = hi - lo
-            ids = torch.zeros(1, n, tokens.shape[1], dtype=torch.long)
-            m = min(n - 1, tokens.shape[0] - lo)
-            ids[0, :m] = tokens[lo:lo + m]
             unlocked = None
             if wm.num_achievements:
                 unlocked = torch.from_numpy(segment_bits(info.unlock_steps, lo, n)[0])[None]
             heads = wm(frames[None, lo:hi], actions[None, lo:hi], ids, unlocked=unlocked)
             hidden = rearrange(heads.hidden, "b (t n) e -> b t n e", n=wm.tokens_per_block)[0, :, wm.action_offset]
             p = torch.sigmoid(calibrated_unlock_logits(wm.config, heads.logits_unlocks))[0]  # (n, A)
-            scored = slice(0 if lo == 0 else WINDOW // 2, n)
             steps = np.arange(lo, hi)[scored]
             act = actions[lo:hi][scored]
             out["pixels"].append(rearrange(frames[lo:hi][scored][:, :, r0:r1, c0:c1], "n c h w -> n (c h w)").numpy())
@@ -104,9 +96,7 @@ def features(components, store: EpisodeStore, max_frames: int) -> dict[str, np.n
             out["bright"].append(frames[lo:hi][scored].mean((1, 2, 3)).numpy())
             out["tool_action"].append(np.isin(act.numpy(), list(TOOLS)))
             out["made_tool"].append(made[steps])
-            if hi == info.length:
-                break
-        frames_seen += info.length
+        frames_seen += length
         if frames_seen >= max_frames:
             break
     return {k: np.concatenate(v) for k, v in out.items()}
