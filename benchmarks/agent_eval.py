@@ -31,7 +31,7 @@ def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
     """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score with a 95%
     episode-bootstrap interval, return, mean episode length, per-achievement success rates, and the score of each
     consecutive block
-    of 16 episodes (in finish order)."""
+    of 16 episodes (in finish order); and per episode its world key, return and unlocked achievements."""
     start = time.perf_counter()
     with torch.no_grad():
         result = evaluate_policy(policy, env_id, envs, episodes, seed=seed)
@@ -49,6 +49,10 @@ def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
         "std_return": result.summary.std_return,
         "mean_length": float(np.mean(result.lengths)),
         "block16_scores": blocks,
+        "per_episode": [  # same seed, envs and episodes: the same worlds (`paired_agents.py` pairs them)
+            {"world": list(w), "return": r, "unlocked": sorted(name for name, n in a.items() if n > 0)}
+            for w, r, a in zip(result.worlds, result.returns, result.achievements, strict=True)
+        ],
         "seconds": time.perf_counter() - start,
     }
 

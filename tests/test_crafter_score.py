@@ -7,7 +7,13 @@ from pathlib import Path
 import crafter.constants
 import pytest
 
-from deltasim.eval.crafter_score import ACHIEVEMENTS, crafter_score, score_interval, summarize
+from deltasim.eval.crafter_score import (
+    ACHIEVEMENTS,
+    crafter_score,
+    paired_score_difference,
+    score_interval,
+    summarize,
+)
 
 BASELINE = Path(__file__).resolve().parents[1] / "benchmarks" / "baselines" / "crafter_random_1000.json"
 
@@ -82,3 +88,23 @@ def test_score_interval_on_a_case_with_a_known_answer():
     assert 1.6 < ratio < 2.4
     with pytest.raises(ValueError, match="zero episodes"):
         score_interval([])
+
+
+def test_paired_difference_cancels_what_the_worlds_share():
+    # Wood can be had in every other world, and both agents take it there; the second agent also wakes up in
+    # every world. The point difference is the two scores' difference; resampled in pairs, the shared wood
+    # spread cancels, so the interval is far narrower than the two agents' own intervals combined.
+    first = [{"collect_wood": int(i % 2 == 0)} for i in range(400)]
+    second = [{**ep, "wake_up": 1} for ep in first]
+
+    def score(eps):
+        return summarize([0.0] * len(eps), [1] * len(eps), eps).crafter_score_percent
+
+    point, low, high = paired_score_difference(first, second, rounds=4000, seed=1)
+    assert point == pytest.approx(score(second) - score(first)) and low < point < high and low > 0
+    width_first = (lambda lo, hi: hi - lo)(*score_interval(first, rounds=4000))
+    width_second = (lambda lo, hi: hi - lo)(*score_interval(second, rounds=4000))
+    assert high - low < 0.5 * math.hypot(width_first, width_second)
+    assert paired_score_difference(first, first) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="equal, non-empty"):
+        paired_score_difference(first, second[:-1])

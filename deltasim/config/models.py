@@ -170,6 +170,14 @@ class WorldModelConfig:
     """CNN computing I-tokens from frames."""
     frame_cnn_latent_dim: int = 8
     """Channels of the I-token CNN output; 8*8*latent must equal embed_dim."""
+    fovea_dim: int = 0
+    """Beyond the paper (0 = off, the paper's I-token): hidden width of an MLP of the full-resolution pixels inside
+    `fovea_box` whose output is added to each I-token (`deltasim.models.fovea`); it starts at zero."""
+    fovea_lr_scale: float = 1.0
+    """Learning-rate multiplier of the fovea's parameters (relative to the world model's schedule)."""
+    fovea_box: tuple[int, int, int, int] = (14, 35, 21, 42)
+    """(top, bottom, left, right) pixel bounds of the fovea; default Crafter's player and the 8 tiles around it
+    (7 px each), the tiles a crafting action needs a table or furnace in."""
     reward_head: Literal["two_hot", "sign"] = "two_hot"
     """`two_hot`: categorical over symlog(reward), imagined reward = its mean (Crafter); `sign`: 3 classes
     sign(r) + 1, imagined reward sampled (Atari)."""

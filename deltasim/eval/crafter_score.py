@@ -142,7 +142,31 @@ def score_interval(
     unlocked = _unlocked(achievements).astype(np.float64)  # (n, 22)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(unlocked), size=(rounds, len(unlocked)))  # (R, n)
-    rates = 100.0 * unlocked[picks].mean(axis=1)  # (R, 22)
-    scores = np.exp(np.log1p(rates).mean(axis=1)) - 1.0
+    scores = _scores(unlocked[picks])  # (R,)
     tail = 100.0 * (1.0 - level) / 2.0
     return float(np.percentile(scores, tail)), float(np.percentile(scores, 100.0 - tail))
+
+
+def _scores(unlocked: np.ndarray) -> np.ndarray:
+    """Crafter scores (percent) of resampled episode sets: unlocked (R, n, 22) 0/1 -> (R,)."""
+    rates = 100.0 * unlocked.mean(axis=1)  # (R, 22)
+    return np.exp(np.log1p(rates).mean(axis=1)) - 1.0
+
+
+def paired_score_difference(
+    first: Sequence[Mapping[str, int]], second: Sequence[Mapping[str, int]], rounds: int = 2000,
+    level: float = 0.95, seed: int = 0,
+) -> tuple[float, float, float]:
+    """Score of `second` minus score of `first` (percentage points) with a percentile-bootstrap interval, for two
+    agents' episodes in the same worlds: `first[i]` and `second[i]` were played in one world, and each round
+    resamples worlds, both agents' episodes together, so the world-to-world spread they share cancels."""
+    if len(first) != len(second) or len(first) == 0:
+        raise ValueError(f"paired_score_difference: need two equal, non-empty lists, got {len(first)}, {len(second)}")
+    if rounds < 1 or not 0.0 < level < 1.0:
+        raise ValueError(f"paired_score_difference: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+    a, b = _unlocked(first).astype(np.float64), _unlocked(second).astype(np.float64)  # (n, 22)
+    picks = np.random.default_rng(seed).integers(0, len(a), size=(rounds, len(a)))  # (R, n)
+    diffs = _scores(b[picks]) - _scores(a[picks])  # (R,)
+    tail = 100.0 * (1.0 - level) / 2.0
+    point = float((_scores(b[None]) - _scores(a[None]))[0])
+    return point, float(np.percentile(diffs, tail)), float(np.percentile(diffs, 100.0 - tail))

@@ -29,6 +29,9 @@ class RealEvaluation:
     """Length of each episode."""
     achievements: list[dict[str, int]] = field(default_factory=list)
     """Each episode's achievement counts (empty dicts for envs without achievements)."""
+    worlds: list[tuple[int, int]] = field(default_factory=list)
+    """Each episode's (env index, episode index in that env): with the same `seed`, `num_envs` and
+    `num_episodes` two policies play the same worlds under the same keys, so they can be compared paired."""
     steps: int = 0
     """Env steps taken, all envs together (including those of envs that had finished their quota)."""
     seconds: float = 0.0
@@ -41,6 +44,7 @@ class RealEvaluation:
             "returns": self.returns,
             "lengths": self.lengths,
             "achievements": self.achievements,
+            "worlds": [list(w) for w in self.worlds],
             "steps": self.steps,
             "seconds": self.seconds,
         }
@@ -82,6 +86,7 @@ def evaluate_policy(
     returns: list[float] = []
     lengths: list[int] = []
     achievements: list[dict[str, int]] = []
+    worlds: list[tuple[int, int]] = []
     start, steps = time.perf_counter(), 0
     env = make_real_vector_env(
         env_id, num_envs, seed=seed, vectorization_mode=vectorization_mode, **env_kwargs
@@ -106,6 +111,7 @@ def evaluate_policy(
                     )
                     returns.append(float(running_return[i]))
                     lengths.append(int(running_length[i]))
+                    worlds.append((int(i), int(done[i])))
                     done[i] += 1
                     bar.update(1)
                 running_return[i], running_length[i] = 0.0, 0
@@ -122,6 +128,7 @@ def evaluate_policy(
         returns=returns,
         lengths=lengths,
         achievements=achievements,
+        worlds=worlds,
         steps=steps,
         seconds=time.perf_counter() - start,
     )

@@ -31,6 +31,7 @@ from deltasim.config import WorldModelConfig
 from deltasim.models import reward_readout
 from deltasim.models import world_model_decoding as decoding
 from deltasim.models.conv import FrameEncoder
+from deltasim.models.fovea import Fovea
 from deltasim.models.init import init_weights
 from deltasim.models.kv_cache import KVCache, RowKVCache
 from deltasim.models.transformer import Transformer
@@ -71,6 +72,9 @@ class WorldModel(nn.Module):
         self.action_offset = 1 if config.use_i_tokens else 0  # index of the action inside a block
         self.tokens_per_block = self.action_offset + 1 + k
         self.max_tokens = self.tokens_per_block * config.transformer.max_blocks
+        self.fovea: Fovea | None = None
+        if config.fovea_dim and not config.use_i_tokens:
+            raise ValueError("WorldModelConfig: a fovea (fovea_dim > 0) adds to the I-token; it needs use_i_tokens")
         if config.use_i_tokens:
             side = FRAME_SHAPE[1] // 2 ** sum(config.frame_cnn.downsample)
             if side * side * config.frame_cnn_latent_dim != e:
@@ -81,6 +85,8 @@ class WorldModel(nn.Module):
                 )
             self.frame_cnn = FrameEncoder(FRAME_SHAPE[0], config.frame_cnn_latent_dim, config.frame_cnn)
             self.frame_norm = nn.LayerNorm(e)
+            if config.fovea_dim:
+                self.fovea = Fovea(config.fovea_box, config.fovea_dim, e, FRAME_SHAPE, config.fovea_lr_scale)
         self.action_embedding = nn.Embedding(config.num_actions, e)
         self.token_embedding = nn.Embedding(config.vocab_size, e)
         self.position_embedding = nn.Embedding(self.max_tokens, e)
@@ -98,6 +104,8 @@ class WorldModel(nn.Module):
         self.apply(init_weights)
         if self.num_achievements:  # prior: an unlock is rare (~1 in 400 achievement-steps of Crafter data)
             nn.init.constant_(self.head_unlocks[-1].bias, UNLOCK_PRIOR_LOGIT)
+        if self.fovea is not None:
+            self.fovea.zero_output()  # after init_weights: a fovea adds nothing until trained
         self.set_gain_floor(config.imagined_gain_floor)
 
     def set_gain_floor(self, floor: float) -> None:
@@ -117,8 +125,11 @@ class WorldModel(nn.Module):
                 f"{tuple(frames.shape)}"
             )
         lead = frames.shape[:-3]
-        z = self.frame_cnn(frames.reshape(-1, *FRAME_SHAPE))  # (N, c, h, w)
+        flat = frames.reshape(-1, *FRAME_SHAPE)  # (N, 3, 64, 64)
+        z = self.frame_cnn(flat)  # (N, c, h, w)
         z = self.frame_norm(rearrange(z, "n c h w -> n (h w c)"))  # (N, E)
+        if self.fovea is not None:
+            z = z + self.fovea(flat)  # (N, E)
         return z.reshape(*lead, -1)
 
     def embed_actions(self, actions: torch.Tensor, unlocked: torch.Tensor | None = None) -> torch.Tensor:

@@ -51,6 +51,8 @@ class ComponentTrainer:
         self.device = device
         self.bf16 = bf16
         self.optimizer = make_adamw(module, config)
+        self.lr_scales = [group["lr_scale"] for group in self.optimizer.param_groups]
+        """Each parameter group's learning-rate multiplier, fixed at construction (a resumed state keeps the order)."""
         self.steps = 0
         self.total_steps: int | None = None
         """The run's planned updates, where known: the cool-down (`cooldown_fraction`) ends there."""
@@ -80,8 +82,8 @@ class ComponentTrainer:
         """One update on `batch`."""
         self.module.train()
         batch = batch.to(self.device)
-        for group in self.optimizer.param_groups:
-            group["lr"] = self.learning_rate()
+        for group, scale in zip(self.optimizer.param_groups, self.lr_scales, strict=True):
+            group["lr"] = self.learning_rate() * scale
         with training_layout(*self.layout_modules(), device=self.device, enabled=self.cpu_layout):
             with autocast(self.device, self.bf16):
                 losses = self.losses(batch)

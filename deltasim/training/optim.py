@@ -30,13 +30,28 @@ def decay_split(module: nn.Module) -> tuple[list[nn.Parameter], list[nn.Paramete
     return decay, no_decay
 
 
+def lr_scales(module: nn.Module) -> dict[int, float]:
+    """Learning-rate multipliers by parameter id: every parameter of a submodule with an `lr_scale` attribute
+    (e.g. `deltasim.models.fovea.Fovea`) gets that multiplier; the others are absent (1)."""
+    scales: dict[int, float] = {}
+    for sub in module.modules():
+        scale = getattr(sub, "lr_scale", None)
+        if scale is not None:
+            scales.update((id(p), float(scale)) for p in sub.parameters())
+    return scales
+
+
 def make_adamw(module: nn.Module, config: OptimConfig) -> torch.optim.AdamW:
-    """AdamW over `module` with decay only on Linear weights."""
+    """AdamW over `module` with decay only on Linear weights. Each group carries its `lr_scale` (`lr_scales`):
+    the trainer sets a group's learning rate to the schedule's times that. Without scaled submodules the groups
+    are the two of before (decay, no decay), so earlier optimizer states still load."""
     decay, no_decay = decay_split(module)
-    groups = [
-        {"params": decay, "weight_decay": config.weight_decay},
-        {"params": no_decay, "weight_decay": 0.0},
-    ]
+    scales = lr_scales(module)
+    groups = []
+    for params, weight_decay in ((decay, config.weight_decay), (no_decay, 0.0)):
+        for scale in sorted({scales.get(id(p), 1.0) for p in params}):
+            members = [p for p in params if scales.get(id(p), 1.0) == scale]
+            groups.append({"params": members, "weight_decay": weight_decay, "lr_scale": scale})
     return torch.optim.AdamW(groups, lr=config.lr)
 
 

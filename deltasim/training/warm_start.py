@@ -3,8 +3,8 @@
 `load_weights` copies named components of a checkpoint into freshly built models (strict names and shapes, a
 tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. A world model without
 achievement memory may start one with it: its tensors are copied, the memory's new ones keep their fresh init with
-the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did; an actor-critic may gain an
-unlocked-achievement input the same way (`load_actor_critic`). `seed_store` copies the
+the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did, and a fovea
+the same way (`load_world_model`); an actor-critic may gain an unlocked-achievement input (`load_actor_critic`). `seed_store` copies the
 complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
 run killed mid-copy redoes it on resume instead of training on part of the data.
 """
@@ -26,6 +26,8 @@ from deltasim.data.store import EpisodeStore
 
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
+FOVEA_PREFIX = ("fovea.",)
+"""Tensors of a world model's fovea (`WorldModelConfig.fovea_dim`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SCROLL_SKIP_PREFIX = ("scroll_gates.",)
@@ -67,14 +69,10 @@ def load_weights(
         )
     for name in components:
         module = modules[name]
-        gains = {"world_model": (MEMORY_PREFIXES, ckpt.config.world_model.num_achievements == 0),
-                 "tokenizer": (SCROLL_SKIP_PREFIX, ckpt.config.tokenizer.scroll_skip_px == 0)}
-        prefixes, file_lacks_them = gains.get(name, ((), False))
-        gained = file_lacks_them and any(k.startswith(prefixes) for k in module.state_dict())
-        if name == "world_model" and gained:
-            state = with_own_tensors(module, ckpt.state_dict(name), MEMORY_PREFIXES)
-            state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
-            load_state_strict(module, state, f"{path} [{name}] + fresh achievement memory")
+        gained = (ckpt.config.tokenizer.scroll_skip_px == 0
+                  and any(k.startswith(SCROLL_SKIP_PREFIX) for k in module.state_dict()))
+        if name == "world_model":
+            load_world_model(ckpt, module)
         elif name == "actor_critic":
             load_actor_critic(ckpt, module)
         elif name == "tokenizer" and gained:  # zero scroll gates: the decoder first decodes as the file's did
@@ -83,6 +81,25 @@ def load_weights(
         else:
             ckpt.load_into(name, module)
     return components
+
+
+def load_world_model(ckpt, net: nn.Module) -> None:
+    """Load a `Checkpoint`'s world model into `net`. A net with achievement memory may start from a file without
+    it (the unlocked-set embedding at zero) and a net with a fovea from a file without one (its zero output): both
+    first predict exactly as the file's model; anything else must match exactly (CheckpointError)."""
+    source, own = ckpt.config.world_model, net.state_dict()
+    state, gained = ckpt.state_dict("world_model"), []
+    if source.num_achievements == 0 and any(k.startswith(MEMORY_PREFIXES) for k in own):
+        state = with_own_tensors(net, state, MEMORY_PREFIXES)
+        state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
+        gained.append("fresh achievement memory")
+    if source.fovea_dim == 0 and any(k.startswith(FOVEA_PREFIX) for k in own):
+        state = with_own_tensors(net, state, FOVEA_PREFIX)
+        gained.append("a zero fovea")
+    if gained:
+        load_state_strict(net, state, f"{ckpt.path} [world_model] + {' + '.join(gained)}")
+    else:
+        ckpt.load_into("world_model", net)
 
 
 def load_actor_critic(ckpt, net: nn.Module) -> None:

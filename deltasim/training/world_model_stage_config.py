@@ -54,6 +54,12 @@ class WorldModelStageConfig:
     checkpoint, every transition keeps its tokens, so the checkpoint's world model stays valid."""
     use_i_tokens: bool = True
     """False: the world-model ablation without I-tokens."""
+    fovea_dim: int | None = None
+    """Beyond the paper: an MLP of this width reads the full-resolution pixels around the player and adds them to
+    each I-token (`WorldModelConfig.fovea_dim`; default: the preset's, 0 = off). With --init-from a world model
+    without one, it starts at zero, predicting exactly as before."""
+    fovea_lr_scale: float | None = None
+    """Learning-rate multiplier of the fovea's parameters (`WorldModelConfig.fovea_lr_scale`; default 1)."""
     achievement_memory: bool = False
     """Crafter, beyond the paper: the world model is told the achievements unlocked so far and predicts which ones
     each action unlocks, so its dream pays each unlock once per episode (`WorldModelConfig.num_achievements`);
@@ -108,6 +114,10 @@ class WorldModelStageConfig:
             raise ValueError(f"--event-fraction must be in [0, 1], got {self.event_fraction}")
         if self.tokenizer_lr is not None and not self.tokenizer_lr > 0:
             raise ValueError(f"--tokenizer-lr must be > 0, got {self.tokenizer_lr}")
+        if self.fovea_dim is not None and (self.fovea_dim < 0 or (self.fovea_dim and not self.use_i_tokens)):
+            raise ValueError(f"--fovea-dim must be >= 0 and needs I-tokens (--use-i-tokens), got {self.fovea_dim}")
+        if self.fovea_lr_scale is not None and not self.fovea_lr_scale > 0:
+            raise ValueError(f"--fovea-lr-scale must be > 0, got {self.fovea_lr_scale}")
         if self.tokenizer_scroll_skip is not None and self.tokenizer_scroll_skip < 0:
             raise ValueError(f"--tokenizer-scroll-skip must be >= 0, got {self.tokenizer_scroll_skip}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
@@ -134,6 +144,10 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     if stage.tokenizer_kind == "iris":
         config.tokenizer.tokens_per_frame = config.world_model.tokens_per_frame = stage.iris_tokens
     config.world_model.use_i_tokens = stage.use_i_tokens
+    if stage.fovea_dim is not None:
+        config.world_model.fovea_dim = stage.fovea_dim
+    if stage.fovea_lr_scale is not None:
+        config.world_model.fovea_lr_scale = stage.fovea_lr_scale
     if stage.tokenizer_focus_weight is not None:
         config.tokenizer.focus_weight = stage.tokenizer_focus_weight
     config.tokenizer.frozen_encoder = stage.freeze_encoder
