@@ -21,6 +21,8 @@ ROWS = {  # label -> result-file patterns, the first that exists per seed
         "sb3_frozen_dream_session27_target7m_" + RECIPE, "sb3_frozen_dream_session28_target7m_" + RECIPE),
     "wm_target7m dream (+ 600 world-model updates on its frames)": (  # = the session-28 shipped file (session 29)
         "sb3_frozen_dream_session28_wm_target7m_" + RECIPE, "sb3_frozen_dream_session29_shipped28_" + RECIPE),
+    "session 30's Dyna epoch-12 dream (its unlock head pays a made tool 0.14; session 31)": (
+        "sb3_frozen_dream_session31_dyna30e12_" + RECIPE,),
     "real game, same PPO settings, 90k real steps (session 26)": ("ppo_real_session26_ent0.01_n128_b256_seed{}_90000.json",),
 }
 SEEDS = range(8)
