@@ -49,7 +49,7 @@ def make_adamw(module: nn.Module, config: OptimConfig) -> torch.optim.AdamW:
     scales = lr_scales(module)
     groups = []
     for params, weight_decay in ((decay, config.weight_decay), (no_decay, 0.0)):
-        for scale in sorted({scales.get(id(p), 1.0) for p in params}):
+        for scale in sorted({scales.get(id(p), 1.0) for p in params} or {1.0}):  # an empty list keeps its group
             members = [p for p in params if scales.get(id(p), 1.0) == scale]
             groups.append({"params": members, "weight_decay": weight_decay, "lr_scale": scale})
     return torch.optim.AdamW(groups, lr=config.lr)
