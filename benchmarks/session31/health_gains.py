@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from deltasim.data.store import EpisodeStore
+from deltasim.eval.event_recall import state_recall_interval
 
 
 def health_change(rewards: np.ndarray, unlocks: np.ndarray) -> np.ndarray:
@@ -32,16 +33,10 @@ def health_change(rewards: np.ndarray, unlocks: np.ndarray) -> np.ndarray:
     return rewards - unlocks.sum(axis=-1)
 
 
-def recall(real: np.ndarray, hit: np.ndarray, groups: np.ndarray, rounds: int = 1000) -> dict:
+def recall(real: np.ndarray, hit: np.ndarray, groups: np.ndarray) -> dict:
     """Hits / real events over rows (S, H) with a bootstrap interval over `groups` (S,) resampled whole."""
-    _, inverse = np.unique(groups, return_inverse=True)
-    per_real = np.bincount(inverse, real.sum(axis=1)).astype(float)  # (G,)
-    per_hit = np.bincount(inverse, hit.sum(axis=1)).astype(float)
-    picks = np.random.default_rng(0).integers(0, len(per_real), (rounds, len(per_real)))
-    draws = per_hit[picks].sum(axis=1) / np.maximum(per_real[picks].sum(axis=1), 1)
-    return {"real": int(per_real.sum()), "hits": int(per_hit.sum()),
-            "recall": float(per_hit.sum() / max(per_real.sum(), 1)),
-            "ci95": [float(np.percentile(draws, 2.5)), float(np.percentile(draws, 97.5))]}
+    return {"real": int(real.sum()), "hits": int(hit.sum()), "recall": float(hit.sum() / max(real.sum(), 1)),
+            "ci95": state_recall_interval(real, hit, groups)}
 
 
 def split_recalls(path: Path) -> dict:

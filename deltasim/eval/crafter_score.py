@@ -137,14 +137,22 @@ def score_interval(
     """
     if len(achievements) == 0:
         raise ValueError("cannot bootstrap zero episodes")
-    if rounds < 1 or not 0.0 < level < 1.0:
-        raise ValueError(f"score_interval: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+    _check_bootstrap("score_interval", rounds, level)
     unlocked = _unlocked(achievements).astype(np.float64)  # (n, 22)
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, len(unlocked), size=(rounds, len(unlocked)))  # (R, n)
-    scores = _scores(unlocked[picks])  # (R,)
+    return _percentile_interval(_scores(unlocked[picks]), level)
+
+
+def _check_bootstrap(name: str, rounds: int, level: float) -> None:
+    if rounds < 1 or not 0.0 < level < 1.0:
+        raise ValueError(f"{name}: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+
+
+def _percentile_interval(draws: np.ndarray, level: float) -> tuple[float, float]:
+    """The central `level` percentile interval of bootstrap draws (R,)."""
     tail = 100.0 * (1.0 - level) / 2.0
-    return float(np.percentile(scores, tail)), float(np.percentile(scores, 100.0 - tail))
+    return float(np.percentile(draws, tail)), float(np.percentile(draws, 100.0 - tail))
 
 
 def _scores(unlocked: np.ndarray) -> np.ndarray:
@@ -162,11 +170,9 @@ def paired_score_difference(
     resamples worlds, both agents' episodes together, so the world-to-world spread they share cancels."""
     if len(first) != len(second) or len(first) == 0:
         raise ValueError(f"paired_score_difference: need two equal, non-empty lists, got {len(first)}, {len(second)}")
-    if rounds < 1 or not 0.0 < level < 1.0:
-        raise ValueError(f"paired_score_difference: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+    _check_bootstrap("paired_score_difference", rounds, level)
     a, b = _unlocked(first).astype(np.float64), _unlocked(second).astype(np.float64)  # (n, 22)
     picks = np.random.default_rng(seed).integers(0, len(a), size=(rounds, len(a)))  # (R, n)
-    diffs = _scores(b[picks]) - _scores(a[picks])  # (R,)
-    tail = 100.0 * (1.0 - level) / 2.0
+    low, high = _percentile_interval(_scores(b[picks]) - _scores(a[picks]), level)
     point = float((_scores(b[None]) - _scores(a[None]))[0])
-    return point, float(np.percentile(diffs, tail)), float(np.percentile(diffs, 100.0 - tail))
+    return point, low, high

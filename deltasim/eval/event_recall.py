@@ -90,13 +90,27 @@ def recall_intervals(events: dict, groups: np.ndarray, seed: int, rounds: int = 
     kind without real events. Draws without any real event of a kind are left out of that kind's interval."""
     counts = state_counts(events, groups)
     picks = _resampled_states(len(counts["positive"][0]), rounds, seed)
-    out = {}
-    for kind, (per_real, per_hit) in counts.items():
-        den = per_real[picks].sum(axis=1)
-        boot = np.where(den > 0, per_hit[picks].sum(axis=1) / np.maximum(den, 1), np.nan)
-        out[f"{kind}_recall"] = ([round(float(q), 3) for q in np.nanpercentile(boot, [2.5, 97.5])]
-                                 if den.any() else None)
-    return out
+    return {f"{kind}_recall": _ratio_interval(per_real, per_hit, picks) for kind, (per_real, per_hit) in counts.items()}
+
+
+def _ratio_interval(per_real: np.ndarray, per_hit: np.ndarray, picks: np.ndarray) -> list[float] | None:
+    """95% interval of sum(hits) / sum(real) over the resampled state sets `picks` (rounds, states), rounded to
+    3 decimals; draws without a real event are left out, None when no draw has one."""
+    den = per_real[picks].sum(axis=1)
+    if not den.any():
+        return None
+    boot = np.where(den > 0, per_hit[picks].sum(axis=1) / np.maximum(den, 1), np.nan)
+    return [round(float(q), 3) for q in np.nanpercentile(boot, [2.5, 97.5])]
+
+
+def state_recall_interval(real: np.ndarray, hits: np.ndarray, groups: np.ndarray, seed: int = 0,
+                          rounds: int = 1000) -> list[float] | None:
+    """`recall_intervals` for any one kind of event: real events and hits (rows, H) bool, `groups` (rows,) each
+    row's state; the 95% bootstrap interval over states of the recall."""
+    _, row_state = np.unique(groups, return_inverse=True)
+    per_real = np.bincount(row_state, real.sum(axis=1).astype(float))  # (states,)
+    per_hit = np.bincount(row_state, hits.sum(axis=1).astype(float), len(per_real))
+    return _ratio_interval(per_real, per_hit, _resampled_states(len(per_real), rounds, seed))
 
 
 def paired_difference(base: dict, other: dict, rounds: int = 1000, seed: int = 0) -> dict[str, dict]:

@@ -82,8 +82,9 @@ class ComponentTrainer:
         """One update on `batch`."""
         self.module.train()
         batch = batch.to(self.device)
+        lr = self.learning_rate()
         for group, scale in zip(self.optimizer.param_groups, self.lr_scales, strict=True):
-            group["lr"] = self.learning_rate() * scale
+            group["lr"] = lr * scale
         with training_layout(*self.layout_modules(), device=self.device, enabled=self.cpu_layout):
             with autocast(self.device, self.bf16):
                 losses = self.losses(batch)
