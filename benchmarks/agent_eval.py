@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from deltasim.checkpoint import load_checkpoint
-from deltasim.eval.crafter_score import score_interval, summarize
+from deltasim.eval.crafter_score import PRIOR_COUNT, score_interval, summarize
 from deltasim.eval.real_eval import evaluate_policy
 from deltasim.training.agents import native_agent_from_checkpoint
 
@@ -29,7 +29,8 @@ RESULTS = Path(__file__).parent / "results"
 
 def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
     """`policy` over `episodes` real episodes (`envs` test envs seeded from `seed`): its score with a 95%
-    episode-bootstrap interval, return, mean episode length, per-achievement success rates, and the score of each
+    interval (`crafter_score.score_interval`'s default, rates from Beta posteriors with episodes weighted
+    together; the plain episode bootstrap beside it, which takes a never-seen achievement as certain), return, mean episode length, per-achievement success rates, and the score of each
     consecutive block
     of 16 episodes (in finish order); and per episode its world key, return and unlocked achievements."""
     start = time.perf_counter()
@@ -44,6 +45,8 @@ def score(policy, env_id: str, episodes: int, envs: int, seed: int) -> dict:
         "episodes": episodes,
         "crafter_score": result.summary.crafter_score_percent,
         "crafter_score_ci95": list(score_interval(result.achievements)),
+        "crafter_score_ci95_method": f"bayes, prior {PRIOR_COUNT:g}",
+        "crafter_score_ci95_bootstrap": list(score_interval(result.achievements, method="bootstrap")),
         "success_rates_percent": result.summary.success_rates_percent,
         "mean_return": result.summary.mean_return,
         "std_return": result.summary.std_return,

@@ -1,4 +1,4 @@
-"""Two agents scored on the same real worlds, compared paired: the score difference with a bootstrap interval.
+"""Two agents scored on the same real worlds, compared paired: the score difference with an interval (`paired_score_difference`).
 
     .venv/bin/python benchmarks/paired_agents.py FIRST.json[:RUN] SECOND.json[:RUN] [--out results/paired.json]
 
@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from deltasim.eval.crafter_score import paired_score_difference
+from deltasim.eval.crafter_score import PRIOR_COUNT, paired_score_difference
 
 
 def episodes(spec: str) -> tuple[str, dict[tuple[int, int], dict[str, int]]]:
@@ -41,11 +41,16 @@ def main() -> None:
         raise SystemExit(f"the two files hold different worlds ({len(set(a) ^ set(b))} keys unmatched): evaluate "
                          "both with the same --seed, --envs and --episodes")
     keys = sorted(a)
-    point, low, high = paired_score_difference([a[k] for k in keys], [b[k] for k in keys], rounds=args.rounds)
-    print(f"{name_b} minus {name_a} over {len(keys)} paired worlds: {point:+.2f} points [{low:+.2f}, {high:+.2f}]")
+    first, second = [a[k] for k in keys], [b[k] for k in keys]
+    point, low, high = paired_score_difference(first, second, rounds=args.rounds)
+    _, boot_low, boot_high = paired_score_difference(first, second, rounds=args.rounds, method="bootstrap")
+    print(f"{name_b} minus {name_a} over {len(keys)} paired worlds: {point:+.2f} points [{low:+.2f}, {high:+.2f}] "
+          f"(episode bootstrap, a never-seen achievement certain: [{boot_low:+.2f}, {boot_high:+.2f}])")
     if args.out:
         args.out.write_text(json.dumps({"first": args.first, "second": args.second, "worlds": len(keys),
-                                        "difference": point, "ci95": [low, high]}, indent=1))
+                                        "difference": point, "ci95": [low, high],
+                                        "ci95_method": f"bayes, prior {PRIOR_COUNT:g}",
+                                        "ci95_bootstrap": [boot_low, boot_high]}, indent=1))
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -127,26 +128,74 @@ def summarize(
     )
 
 
-def score_interval(
-    achievements: Sequence[Mapping[str, int]], rounds: int = 2000, level: float = 0.95, seed: int = 0
-) -> tuple[float, float]:
-    """Percentile-bootstrap interval (percent) of the Crafter score over episodes resampled with replacement.
+IntervalMethod = Literal["bayes", "bootstrap"]
+"""How a score interval resamples: `bayes` (default) draws each achievement's rate from its posterior under a
+weak Beta(PRIOR_COUNT, PRIOR_COUNT) prior, episodes weighted together (`posterior_rates`); `bootstrap` resamples
+episodes with replacement, which takes an achievement no episode unlocked as certainly never unlocked."""
 
-    The score is a nonlinear function of per-achievement rates, so episodes (not achievements) are the
-    resampled unit: each round draws len(achievements) episodes and recomputes every success rate.
-    """
+PRIOR_COUNT = 0.1
+"""Pseudo-hits and pseudo-misses per achievement of the `bayes` interval. In `benchmarks/score_interval_coverage.py`
+(simulated evaluations of 96 and 288 episodes by agents with measured rates or episodes) its 95% intervals held the
+true score in 83-97% of evaluations, against 69-91% for the episode bootstrap (mostly wholly below the truth) and
+23-87% for Jeffreys' 0.5 (which credits every never-seen achievement ~0.5 / n and lifts whole intervals above it)."""
+
+
+def score_interval(
+    achievements: Sequence[Mapping[str, int]], rounds: int = 2000, level: float = 0.95, seed: int = 0,
+    method: IntervalMethod = "bayes", prior: float = PRIOR_COUNT, groups: Sequence[int] | None = None,
+) -> tuple[float, float]:
+    """Central `level` interval (percent) of the Crafter score of the agent that played these episodes.
+
+    The score is a nonlinear function of per-achievement rates, so episodes (not achievements) are the unit:
+    each round reweights (`bayes`, `posterior_rates` with `prior`) or resamples (`bootstrap`) all episodes together,
+    and recomputes every success rate, so achievements that go together (wood, table) keep going together.
+    `groups`: one id per episode; episodes of one group (e.g. several runs' episodes in the same world) share
+    their weight or are drawn together, so the interval is over groups (None: every episode its own)."""
     if len(achievements) == 0:
         raise ValueError("cannot bootstrap zero episodes")
-    _check_bootstrap("score_interval", rounds, level)
+    _check_bootstrap("score_interval", rounds, level, method, prior)
     unlocked = _unlocked(achievements).astype(np.float64)  # (n, 22)
+    if groups is None:
+        index = np.arange(len(unlocked))
+    elif len(groups) != len(unlocked):
+        raise ValueError(f"score_interval: {len(groups)} groups for {len(unlocked)} episodes")
+    else:
+        index = np.unique(np.asarray(groups), return_inverse=True)[1].reshape(-1)  # (n,) group of each episode
+    num_groups = int(index.max()) + 1
     rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(unlocked), size=(rounds, len(unlocked)))  # (R, n)
-    return _percentile_interval(_scores(unlocked[picks]), level)
+    if method == "bootstrap":
+        members = np.zeros((num_groups, len(unlocked)))  # (G, n) 0/1
+        members[index, np.arange(len(unlocked))] = 1.0
+        counts = np.stack([np.bincount(row, minlength=num_groups) for row in
+                           rng.integers(0, num_groups, size=(rounds, num_groups))])  # (R, G) draws of each group
+        weights = counts @ members  # (R, n)
+        rates = 100.0 * (weights @ unlocked) / weights.sum(axis=1, keepdims=True)
+        return _percentile_interval(_score_of_rates(rates), level)
+    weights = rng.standard_exponential((rounds, num_groups))[:, index]  # (R, n)
+    return _percentile_interval(_score_of_rates(posterior_rates(unlocked, weights, rng, prior)), level)
 
 
-def _check_bootstrap(name: str, rounds: int, level: float) -> None:
+def posterior_rates(unlocked: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
+                    prior: float = PRIOR_COUNT) -> np.ndarray:
+    """Success rates (percent) drawn from their posterior under a Beta(prior, prior) prior: unlocked (n, 22) 0/1
+    and weights (R, n) i.i.d. Exp(1) (a Bayesian bootstrap's Dirichlet(1, ..., 1) before normalisation) -> (R, 22).
+
+    An achievement unlocked in k of n episodes gets hits = weights @ unlocked ~ Gamma(k) and misses ~ Gamma(n - k),
+    plus its own Gamma(prior) pseudo-hit a and pseudo-miss b: rate = (hits + a) / (hits + misses + a + b) is then
+    exactly Beta(k + prior, n - k + prior), so k = 0 is no longer certain, while the shared episode weights keep
+    achievements that go together (wood and table; stone, furnace and placed stone) correlated."""
+    hits = weights @ unlocked  # (R, 22)
+    total = weights.sum(axis=1, keepdims=True)  # (R, 1)
+    prior_hit = rng.standard_gamma(prior, size=hits.shape)  # (R, 22)
+    prior_miss = rng.standard_gamma(prior, size=hits.shape)
+    return 100.0 * (hits + prior_hit) / (total + prior_hit + prior_miss)
+
+
+def _check_bootstrap(name: str, rounds: int, level: float, method: str, prior: float) -> None:
     if rounds < 1 or not 0.0 < level < 1.0:
         raise ValueError(f"{name}: need rounds >= 1 and 0 < level < 1, got {rounds}, {level}")
+    if method not in ("bayes", "bootstrap") or not prior > 0:
+        raise ValueError(f"{name}: method must be 'bayes' or 'bootstrap' and prior > 0, got {method!r}, {prior}")
 
 
 def _percentile_interval(draws: np.ndarray, level: float) -> tuple[float, float]:
@@ -157,22 +206,35 @@ def _percentile_interval(draws: np.ndarray, level: float) -> tuple[float, float]
 
 def _scores(unlocked: np.ndarray) -> np.ndarray:
     """Crafter scores (percent) of resampled episode sets: unlocked (R, n, 22) 0/1 -> (R,)."""
-    rates = 100.0 * unlocked.mean(axis=1)  # (R, 22)
+    return _score_of_rates(100.0 * unlocked.mean(axis=1))
+
+
+def _score_of_rates(rates: np.ndarray) -> np.ndarray:
+    """Crafter scores (percent) of rates (R, 22) in percent -> (R,)."""
     return np.exp(np.log1p(rates).mean(axis=1)) - 1.0
 
 
 def paired_score_difference(
     first: Sequence[Mapping[str, int]], second: Sequence[Mapping[str, int]], rounds: int = 2000,
-    level: float = 0.95, seed: int = 0,
+    level: float = 0.95, seed: int = 0, method: IntervalMethod = "bayes", prior: float = PRIOR_COUNT,
 ) -> tuple[float, float, float]:
-    """Score of `second` minus score of `first` (percentage points) with a percentile-bootstrap interval, for two
+    """Score of `second` minus score of `first` (percentage points) with a central `level` interval, for two
     agents' episodes in the same worlds: `first[i]` and `second[i]` were played in one world, and each round
-    resamples worlds, both agents' episodes together, so the world-to-world spread they share cancels."""
+    weights (or, `bootstrap`, resamples) worlds, both agents' episodes together, so the world-to-world spread they
+    share cancels; under `bayes` each agent's rates also carry their own prior draws (`posterior_rates`), so
+    two agents that never unlock an achievement are not taken as certainly equal on it."""
     if len(first) != len(second) or len(first) == 0:
         raise ValueError(f"paired_score_difference: need two equal, non-empty lists, got {len(first)}, {len(second)}")
-    _check_bootstrap("paired_score_difference", rounds, level)
+    _check_bootstrap("paired_score_difference", rounds, level, method, prior)
     a, b = _unlocked(first).astype(np.float64), _unlocked(second).astype(np.float64)  # (n, 22)
-    picks = np.random.default_rng(seed).integers(0, len(a), size=(rounds, len(a)))  # (R, n)
-    low, high = _percentile_interval(_scores(b[picks]) - _scores(a[picks]), level)
+    rng = np.random.default_rng(seed)
+    if method == "bootstrap":
+        picks = rng.integers(0, len(a), size=(rounds, len(a)))  # (R, n)
+        draws = _scores(b[picks]) - _scores(a[picks])
+    else:
+        weights = rng.standard_exponential((rounds, len(a)))  # (R, n), shared by both agents
+        draws = (_score_of_rates(posterior_rates(b, weights, rng, prior))
+                 - _score_of_rates(posterior_rates(a, weights, rng, prior)))
+    low, high = _percentile_interval(draws, level)
     point = float((_scores(b[None]) - _scores(a[None]))[0])
     return point, low, high
