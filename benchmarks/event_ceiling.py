@@ -1,6 +1,6 @@
 """How many reward and death events could any simulator find at the right step? The game against itself, and the dream.
 
-    .venv/bin/python benchmarks/event_ceiling.py CKPT [--envs 64] [--snapshots 30 45 ... 285] [--copies 4]
+    .venv/bin/python benchmarks/event_ceiling.py CKPT [--envs 64] [--snapshots 30 45 ... 285] [--copies 4] [--context 5]
         [--horizon 15] [--dream-temperatures 0.5 0] [--extra-ckpts CKPT2 ...] [--arrays DIR] [--out benchmarks/results/event_ceiling.json]
 
 `rollout_fidelity.py` counts an imagined reward event as found only at the real step with the real sign, and an
@@ -11,7 +11,7 @@ at the same step. This measures that ceiling on live states.
 
 `--envs` real test worlds (seeds never trained on) are played by the checkpoint's actor-critic and copied
 (`copy.deepcopy`: the same world, creatures and hidden counters) at each step of `--snapshots` with their real
-5-transition context (`option_pay.play_to_snapshots`). From each copy the agent plays `--horizon` steps once:
+5-transition context (`--context N` for more; `live_states.play_to_snapshots`). From each copy the agent plays `--horizon` steps once:
 the *reference* future (its actions, rewards and deaths). Then, under exactly those actions (noop after the
 reference's end), scored against the reference with `rollout_fidelity`'s own `reward_detection` and
 `termination_detection`:
@@ -93,12 +93,17 @@ def main() -> None:
     parser.add_argument("--extra-ckpts", type=Path, nargs="*", default=[],
                         help="also score these checkpoints' dreams (rows `dream:NAME`) from the same states")
     parser.add_argument("--arrays", type=Path, default=None, help="also write each predictor's arrays here (.npz)")
+    parser.add_argument("--context", type=int, default=None,
+                        help="real transitions before each state, the dreams' context (default: the checkpoint's "
+                             "burn-in, 5); the agent's LSTM is burned in on the same frames")
+    parser.add_argument("--short-contexts", type=int, nargs="*", default=[],
+                        help="also score every dream from only the last K of those transitions (rows `...@ctxK`)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     ckpt = load_checkpoint(args.ckpt)
-    snaps = play_to_snapshots(ckpt, args.envs, sorted(set(args.snapshots)), ckpt.config.actor_critic.burn_in,
-                              args.seed)
+    context = args.context or ckpt.config.actor_critic.burn_in
+    snaps = play_to_snapshots(ckpt, args.envs, sorted(set(args.snapshots)), context, args.seed)
     ref = reference_futures(ckpt, snaps, args.horizon, args.seed + 1)
     print(f"{len(snaps)} states, {int(ref['terminated'].any(axis=1).sum())} reference deaths", flush=True)
     copies = args.copies
@@ -116,7 +121,11 @@ def main() -> None:
     for extra in args.extra_ckpts:  # other world models' dreams from the same states under the same actions
         predictors[f"dream:{extra.stem}"] = (replay_in_dream(load_checkpoint(extra), rows, ref_rows["actions"],
                                                              args.seed + 11), ref_rows, groups)
-    result = {"ckpt": str(args.ckpt), "envs": args.envs, "snapshots": args.snapshots, "copies": copies,
+    for k in args.short_contexts:  # every dream again from a shorter real context of the same states
+        for name, source in [("dream", ckpt)] + [(f"dream:{e.stem}", load_checkpoint(e)) for e in args.extra_ckpts]:
+            predictors[f"{name}@ctx{k}"] = (replay_in_dream(source, rows, ref_rows["actions"], args.seed + 11,
+                                                            context=k), ref_rows, groups)
+    result = {"ckpt": str(args.ckpt), "envs": args.envs, "context": context, "snapshots": args.snapshots, "copies": copies,
               "horizon": args.horizon, "states": len(snaps), "predictors": {}}
     for name, ((rewards, ends, unlocks), reference, g) in predictors.items():
         events = event_hits(rewards, ends, reference)

@@ -62,6 +62,12 @@ def test_snapshots_hold_the_context_that_leads_to_them(agent_ckpt, snaps) -> Non
         assert s.inventory == dict(s.env.crafter_env._player.inventory)
     contexts = snapshot_contexts(snaps)
     assert tuple(contexts.frames.shape) == (len(snaps), burn_in + 1, 64, 64, 3)
+    short = snapshot_contexts(snaps, last=2)  # the same states from their last 2 transitions
+    assert tuple(short.frames.shape) == (len(snaps), 3, 64, 64, 3) and tuple(short.actions.shape) == (len(snaps), 2)
+    assert torch.equal(short.frames, contexts.frames[:, -3:]) and torch.equal(short.actions, contexts.actions[:, -2:])
+    assert torch.equal(short.unlocked, contexts.unlocked[:, -3:]) and bool(short.mask.all())
+    with pytest.raises(ValueError, match="last must be"):
+        snapshot_contexts(snaps, last=burn_in + 1)
     limited = play_to_snapshots(agent_ckpt, 2, [10], burn_in, 1, should_copy=lambda k, env, t: t >= 6, limit=3)
     assert len(limited) == 3 and [s.step for s in limited] == [6, 6, 7]
 
@@ -104,3 +110,5 @@ def test_the_dream_replay_pays_nothing_after_its_own_end(agent_ckpt, snaps) -> N
     for k in np.flatnonzero(ends.any(axis=1)):
         end = int(np.argmax(ends[k]))
         assert not rewards[k, end + 1:].any() and not unlocks[k, end + 1:].any()
+    full = replay_in_dream(agent_ckpt, snaps, actions, seed=5, batch=5, context=agent_ckpt.config.actor_critic.burn_in)
+    assert all(np.array_equal(a, b) for a, b in zip(full, (rewards, ends, unlocks), strict=True))

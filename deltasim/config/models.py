@@ -178,6 +178,10 @@ class WorldModelConfig:
     fovea_box: tuple[int, int, int, int] = (14, 35, 21, 42)
     """(top, bottom, left, right) pixel bounds of the fovea; default Crafter's player and the 8 tiles around it
     (7 px each), the tiles a crafting action needs a table or furnace in."""
+    tile_target_weight: float = 0.0
+    """Beyond the paper (0 = off): weight of an auxiliary loss in which a training-only head reconstructs the pixels
+    inside `fovea_box` of each block's frame from the action-position state, so that state keeps what stands next
+    to the player (`deltasim.models.tile_target`)."""
     reward_head: Literal["two_hot", "sign"] = "two_hot"
     """`two_hot`: categorical over symlog(reward), imagined reward = its mean (Crafter); `sign`: 3 classes
     sign(r) + 1, imagined reward sampled (Atari)."""

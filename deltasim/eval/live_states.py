@@ -83,12 +83,17 @@ def play_to_snapshots(ckpt: Checkpoint, envs: int, snapshots: list[int], burn_in
     return out
 
 
-def snapshot_contexts(snaps: list[Snapshot]) -> StartContexts:
-    """The real contexts of the snapshots, as dream starts (`reset(options={"starts": ...})`)."""
-    return StartContexts(torch.as_tensor(np.stack([s.frames for s in snaps])),
-                         torch.as_tensor(np.stack([s.actions for s in snaps])),
-                         torch.ones(len(snaps), snaps[0].frames.shape[0], dtype=torch.bool),
-                         torch.as_tensor(np.stack([s.unlocked for s in snaps])))
+def snapshot_contexts(snaps: list[Snapshot], last: int | None = None) -> StartContexts:
+    """The real contexts of the snapshots, as dream starts (`reset(options={"starts": ...})`); `last`: only each
+    context's last `last` transitions (a shorter real context from the same states; None: all)."""
+    n = snaps[0].actions.shape[0]
+    if last is not None and not 1 <= last <= n:
+        raise ValueError(f"snapshot_contexts: last must be in [1, {n}] (the snapshots' context), got {last}")
+    keep = n - (n if last is None else last)  # leading transitions dropped
+    return StartContexts(torch.as_tensor(np.stack([s.frames[keep:] for s in snaps])),
+                         torch.as_tensor(np.stack([s.actions[keep:] for s in snaps])),
+                         torch.ones(len(snaps), n + 1 - keep, dtype=torch.bool),
+                         torch.as_tensor(np.stack([s.unlocked[keep:] for s in snaps])))
 
 
 class AgentActor:
@@ -156,10 +161,10 @@ def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
 
 
 def replay_in_dream(ckpt: Checkpoint, snaps: list[Snapshot], actions: np.ndarray, seed: int, batch: int = 256,
-                    temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    temperature: float = 1.0, context: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S, H) imagined rewards and terminated and (S, H, A) imagined unlocks of `actions` in the dream from the
-    states' real contexts, `batch` dreams per vector env (`temperature`: of the dream's Δ-token sampling,
-    0 = the most likely tokens). Nothing is paid, ended or unlocked after a dream's own first end; a dream
+    states' real contexts (`context`: only their last `context` transitions; None: all), `batch` dreams per
+    vector env (`temperature`: of the dream's Δ-token sampling, 0 = the most likely tokens). Nothing is paid, ended or unlocked after a dream's own first end; a dream
     without achievement memory unlocks nothing."""
     n, horizon = actions.shape
     rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
@@ -168,7 +173,7 @@ def replay_in_dream(ckpt: Checkpoint, snaps: list[Snapshot], actions: np.ndarray
         part = snaps[lo:lo + batch]
         rows = slice(lo, lo + len(part))
         env = make_dream_vector_env(ckpt, num_envs=len(part), horizon=horizon + 1, temperature=temperature)
-        env.reset(seed=seed + lo, options={"starts": snapshot_contexts(part)})
+        env.reset(seed=seed + lo, options={"starts": snapshot_contexts(part, context)})
         alive = np.ones(len(part), bool)
         for t in range(horizon):
             _, r, terminated, _, _ = env.step(actions[rows, t])

@@ -34,6 +34,7 @@ from deltasim.models.conv import FrameEncoder
 from deltasim.models.fovea import Fovea
 from deltasim.models.init import init_weights
 from deltasim.models.kv_cache import KVCache, RowKVCache
+from deltasim.models.tile_target import TileTarget
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
 from deltasim.models.world_model_decoding import ActionStepOutput as ActionStepOutput
@@ -100,6 +101,12 @@ class WorldModel(nn.Module):
         if self.num_achievements:
             self.unlocked_embedding = nn.Linear(self.num_achievements, e, bias=False)
             self.head_unlocks = make_head(e, self.num_achievements)
+        self.tile_target: TileTarget | None = None
+        if config.tile_target_weight < 0 or (config.tile_target_weight and not config.use_i_tokens):
+            raise ValueError("WorldModelConfig: tile_target_weight must be >= 0 and needs I-tokens (use_i_tokens), "
+                             f"got {config.tile_target_weight}")
+        if config.tile_target_weight:
+            self.tile_target = TileTarget(config.fovea_box, e, FRAME_SHAPE)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
         if self.num_achievements:  # prior: an unlock is rare (~1 in 400 achievement-steps of Crafter data)

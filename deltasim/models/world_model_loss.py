@@ -14,7 +14,9 @@ over the achievements not yet unlocked (one already unlocked cannot unlock again
 steps, and the reward head's target becomes r - (number of unlocks), the rest of the reward. With
 `unlock_targets="every"` the head learns `events` instead (what each action did, first time or not; beyond the
 paper), on every achievement at every real step: where an achievement is still locked that is the same target,
-and the repeats (a second drink, a tenth sapling) add examples of what a `do` facing water does.
+and the repeats (a second drink, a tenth sapling) add examples of what a `do` facing water does. With
+`tile_target_weight` > 0 (beyond the paper) tile_target_weight * the MSE of the action-position state's
+reconstruction of the player's tiles (`deltasim.models.tile_target`) joins the total.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ class WorldModelLosses:
     ends: torch.Tensor
     metrics: dict[str, torch.Tensor]
     unlocks: torch.Tensor | None = None
+    tiles: torch.Tensor | None = None
+    """tile_target_weight * the tile reconstruction MSE (`deltasim.models.tile_target`); None when off."""
 
 
 def world_model_losses(
@@ -131,6 +135,11 @@ def world_model_losses(
         bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), target.float(), reduction="none")
         unlock_bce = (bce * counted).sum() / valid_frames.sum().clamp(min=1.0)
         unlock_loss = c.unlocks_weight * unlock_bce
+    tile_loss = None
+    if model.tile_target is not None:  # beyond the paper: the action state reconstructs the player's tiles
+        h_action = rearrange(out.hidden, "b (t n) e -> b t n e", n=model.tokens_per_block)[:, :, model.action_offset]
+        tile_mse = model.tile_target.loss(h_action, frames_in, valid_frames)
+        tile_loss = c.tile_target_weight * tile_mse
     with torch.no_grad():
         metrics = {
             "latent_ce": latent_ce.detach(),
@@ -146,5 +155,7 @@ def world_model_losses(
             metrics["unlock_bce"] = unlock_bce.detach()
             hits = (out.logits_unlocks > 0) & unlocks  # (B, T, A)
             metrics["unlock_recall"] = hits.sum().float() / unlocks.sum().clamp(min=1).float()
-    total = latents + rewards_loss + ends + (unlock_loss if memory else 0.0)
-    return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss)
+        if tile_loss is not None:
+            metrics["tile_mse"] = tile_mse.detach()
+    total = latents + rewards_loss + ends + (unlock_loss if memory else 0.0) + (0.0 if tile_loss is None else tile_loss)
+    return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss, tile_loss)

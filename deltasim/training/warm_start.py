@@ -3,8 +3,8 @@
 `load_weights` copies named components of a checkpoint into freshly built models (strict names and shapes, a
 tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. A world model without
 achievement memory may start one with it: its tensors are copied, the memory's new ones keep their fresh init with
-the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did, and a fovea
-the same way (`load_world_model`); an actor-critic may gain an unlocked-achievement input (`load_actor_critic`). `seed_store` copies the
+the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did, a fovea
+the same way, and a longer context from a shorter one (`load_world_model`); an actor-critic may gain an unlocked-achievement input (`load_actor_critic`). `seed_store` copies the
 complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
 run killed mid-copy redoes it on resume instead of training on part of the data.
 """
@@ -26,8 +26,12 @@ from deltasim.data.store import EpisodeStore
 
 MEMORY_PREFIXES = ("unlocked_embedding.", "head_unlocks.")
 """Tensors of a world model's achievement memory (`WorldModelConfig.num_achievements`)."""
+POSITIONS = "position_embedding.weight"
+"""A world model's learned absolute positions, (max_blocks * tokens_per_block, E)."""
 FOVEA_PREFIX = ("fovea.",)
 """Tensors of a world model's fovea (`WorldModelConfig.fovea_dim`)."""
+TILE_TARGET_PREFIX = ("tile_target.",)
+"""Tensors of a world model's training-only tile head (`WorldModelConfig.tile_target_weight`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SCROLL_SKIP_PREFIX = ("scroll_gates.",)
@@ -85,10 +89,17 @@ def load_weights(
 
 def load_world_model(ckpt, net: nn.Module) -> None:
     """Load a `Checkpoint`'s world model into `net`. A net with achievement memory may start from a file without
-    it (the unlocked-set embedding at zero) and a net with a fovea from a file without one (its zero output): both
-    first predict exactly as the file's model; anything else must match exactly (CheckpointError)."""
+    it (the unlocked-set embedding at zero), a net with a fovea from a file without one (its zero output), a net
+    with a tile head from a file without one (a training-only head, freshly initialised), and a net with a longer
+    context (`transformer.max_blocks`) from a file with a shorter one (`longer_positions`): all
+    first predict exactly as the file's model on what the file's context holds; anything else must match exactly
+    (CheckpointError)."""
     source, own = ckpt.config.world_model, net.state_dict()
     state, gained = ckpt.state_dict("world_model"), []
+    if net.config.transformer.max_blocks > source.transformer.max_blocks:
+        state = {**state, POSITIONS: longer_positions(state[POSITIONS], net.tokens_per_block,
+                                                      net.config.transformer.max_blocks)}
+        gained.append(f"context {source.transformer.max_blocks} -> {net.config.transformer.max_blocks} blocks")
     if source.num_achievements == 0 and any(k.startswith(MEMORY_PREFIXES) for k in own):
         state = with_own_tensors(net, state, MEMORY_PREFIXES)
         state["unlocked_embedding.weight"] = state["unlocked_embedding.weight"].clone().zero_()
@@ -96,10 +107,25 @@ def load_world_model(ckpt, net: nn.Module) -> None:
     if source.fovea_dim == 0 and any(k.startswith(FOVEA_PREFIX) for k in own):
         state = with_own_tensors(net, state, FOVEA_PREFIX)
         gained.append("a zero fovea")
+    if source.tile_target_weight == 0 and any(k.startswith(TILE_TARGET_PREFIX) for k in own):
+        state = with_own_tensors(net, state, TILE_TARGET_PREFIX)  # a training-only head: no prediction changes
+        gained.append("a fresh tile head")
     if gained:
         load_state_strict(net, state, f"{ckpt.path} [world_model] + {' + '.join(gained)}")
     else:
         ckpt.load_into("world_model", net)
+
+
+def longer_positions(table: torch.Tensor, tokens_per_block: int, max_blocks: int) -> torch.Tensor:
+    """A position-embedding table (file_blocks * tokens_per_block, E) extended to max_blocks blocks: the file's rows
+    kept, every new block a copy of the file's last block (positions the model knows, until training tells the new
+    blocks apart). (max_blocks * tokens_per_block, E)."""
+    file_blocks, remainder = divmod(table.shape[0], tokens_per_block)
+    if remainder or not 1 <= file_blocks <= max_blocks:
+        raise CheckpointError(f"position table of {table.shape[0]} rows does not extend to {max_blocks} blocks of "
+                              f"{tokens_per_block} tokens")
+    last = table[-tokens_per_block:]  # (tokens_per_block, E)
+    return torch.cat([table, last.repeat(max_blocks - file_blocks, 1)])
 
 
 def load_actor_critic(ckpt, net: nn.Module) -> None:

@@ -60,6 +60,14 @@ class WorldModelStageConfig:
     without one, it starts at zero, predicting exactly as before."""
     fovea_lr_scale: float | None = None
     """Learning-rate multiplier of the fovea's parameters (`WorldModelConfig.fovea_lr_scale`; default 1)."""
+    tile_target_weight: float | None = None
+    """Beyond the paper: weight of an auxiliary loss asking the action-position state to reconstruct the player's
+    3x3 tiles (`WorldModelConfig.tile_target_weight`; default: the preset's, 0 = off). With --init-from a world
+    model without one, the training-only head starts fresh and the model first predicts exactly as before."""
+    context_blocks: int | None = None
+    """Beyond the paper: blocks (frames) of the world model's context (`TransformerConfig.max_blocks`) and of each
+    world-model training segment (default: the preset's, 21 for Crafter). With --init-from a world model of a
+    shorter context, the file's positions are kept and each new block starts as the file's last one."""
     achievement_memory: bool = False
     """Crafter, beyond the paper: the world model is told the achievements unlocked so far and predicts which ones
     each action unlocks, so its dream pays each unlock once per episode (`WorldModelConfig.num_achievements`);
@@ -118,6 +126,12 @@ class WorldModelStageConfig:
             raise ValueError(f"--fovea-dim must be >= 0 and needs I-tokens (--use-i-tokens), got {self.fovea_dim}")
         if self.fovea_lr_scale is not None and not self.fovea_lr_scale > 0:
             raise ValueError(f"--fovea-lr-scale must be > 0, got {self.fovea_lr_scale}")
+        if self.tile_target_weight is not None and (self.tile_target_weight < 0
+                                                    or (self.tile_target_weight and not self.use_i_tokens)):
+            raise ValueError(f"--tile-target-weight must be >= 0 and needs I-tokens (--use-i-tokens), got "
+                             f"{self.tile_target_weight}")
+        if self.context_blocks is not None and self.context_blocks < 2:
+            raise ValueError(f"--context-blocks must be >= 2, got {self.context_blocks}")
         if self.tokenizer_scroll_skip is not None and self.tokenizer_scroll_skip < 0:
             raise ValueError(f"--tokenizer-scroll-skip must be >= 0, got {self.tokenizer_scroll_skip}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
@@ -148,6 +162,10 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.world_model.fovea_dim = stage.fovea_dim
     if stage.fovea_lr_scale is not None:
         config.world_model.fovea_lr_scale = stage.fovea_lr_scale
+    if stage.tile_target_weight is not None:
+        config.world_model.tile_target_weight = stage.tile_target_weight
+    if stage.context_blocks is not None:
+        config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:
         config.tokenizer.focus_weight = stage.tokenizer_focus_weight
     config.tokenizer.frozen_encoder = stage.freeze_encoder
