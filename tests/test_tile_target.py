@@ -103,3 +103,54 @@ def test_a_world_model_without_it_warm_starts_one_with_it(tmp_path: Path) -> Non
     again = build_components(loaded.config).world_model
     loaded.load_into("world_model", again)
     torch.testing.assert_close(again.tile_target.net[-1].weight, target.world_model.tile_target.net[-1].weight)
+
+
+def paint(frames: torch.Tensor, labels: torch.Tensor, textures: torch.Tensor, brightness: float = 1.0) -> None:
+    """Draw material `labels[..., j]` (..., 8) on neighbour tile j of frames (..., 3, 64, 64), darkened by
+    `brightness` (night)."""
+    from deltasim.envs.crafter_tiles import NEIGHBOURS, UNIT
+
+    for j, (row, col) in enumerate(NEIGHBOURS):
+        frames[..., row * UNIT:(row + 1) * UNIT, col * UNIT:(col + 1) * UNIT] = brightness * textures[labels[..., j]]
+
+
+def test_the_tiles_materials_are_read_back_by_day_and_by_night() -> None:
+    from deltasim.envs.crafter_tiles import MATERIALS, material_textures, tile_materials
+
+    textures = material_textures()
+    assert tuple(textures.shape) == (len(MATERIALS), 3, 7, 7) and 0.0 <= float(textures.min()) <= float(textures.max()) <= 1.0
+    gen = torch.Generator().manual_seed(0)
+    labels = torch.randint(len(MATERIALS), (5, 8), generator=gen)
+    for brightness in (1.0, 0.5):
+        frames = torch.rand(5, 3, 64, 64, generator=gen)
+        paint(frames, labels, textures, brightness)
+        assert torch.equal(tile_materials(frames, textures), labels)
+
+
+def test_the_action_state_learns_to_name_the_materials() -> None:
+    from deltasim.envs.crafter_tiles import MATERIALS
+
+    torch.manual_seed(0)
+    config = tiny(1.0, tile_target="materials")
+    wm = WorldModel(config.world_model)
+    textures = wm.tile_target.textures
+
+    def materials_batch(seed: int) -> dict:
+        data = batch(config, seed=seed, b=8)
+        gen = torch.Generator().manual_seed(seed)
+        table, grass = MATERIALS.index("table"), MATERIALS.index("grass")
+        has_table = torch.rand(8, 4, 1, generator=gen) < 0.2  # a table on every tile or grass on every tile
+        paint(data["frames"], torch.where(has_table, table, grass).expand(8, 4, 8), textures)
+        return data
+
+    optimizer = torch.optim.Adam(wm.parameters(), lr=1e-3)
+    data = materials_batch(5)
+    first = wm.compute_loss(**data).metrics["tile_ce"].item()
+    for _ in range(60):
+        optimizer.zero_grad()
+        wm.compute_loss(**data).total.backward()
+        optimizer.step()
+    assert wm.compute_loss(**materials_batch(6)).metrics["tile_ce"].item() < 0.5 * first
+    assert not any("textures" in key for key in wm.state_dict())  # the classifier's textures are not saved with the model
+    with pytest.raises(ValueError, match="tile_target"):
+        WorldModel(tiny(1.0, tile_target="heights").world_model)

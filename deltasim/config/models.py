@@ -182,6 +182,9 @@ class WorldModelConfig:
     """Beyond the paper (0 = off): weight of an auxiliary loss in which a training-only head reconstructs the pixels
     inside `fovea_box` of each block's frame from the action-position state, so that state keeps what stands next
     to the player (`deltasim.models.tile_target`)."""
+    tile_target: Literal["pixels", "materials"] = "pixels"
+    """What the tile head predicts: the pixels, or (Crafter) the ground material of each of the 8 tiles around the
+    player, read from the frame (`deltasim.envs.crafter_tiles`), rare materials weighted up."""
     reward_head: Literal["two_hot", "sign"] = "two_hot"
     """`two_hot`: categorical over symlog(reward), imagined reward = its mean (Crafter); `sign`: 3 classes
     sign(r) + 1, imagined reward sampled (Atari)."""

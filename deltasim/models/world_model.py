@@ -106,7 +106,7 @@ class WorldModel(nn.Module):
             raise ValueError("WorldModelConfig: tile_target_weight must be >= 0 and needs I-tokens (use_i_tokens), "
                              f"got {config.tile_target_weight}")
         if config.tile_target_weight:
-            self.tile_target = TileTarget(config.fovea_box, e, FRAME_SHAPE)
+            self.tile_target = TileTarget(config.fovea_box, e, FRAME_SHAPE, config.tile_target)
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
         if self.num_achievements:  # prior: an unlock is rare (~1 in 400 achievement-steps of Crafter data)

@@ -45,7 +45,7 @@ class WorldModelLosses:
     metrics: dict[str, torch.Tensor]
     unlocks: torch.Tensor | None = None
     tiles: torch.Tensor | None = None
-    """tile_target_weight * the tile reconstruction MSE (`deltasim.models.tile_target`); None when off."""
+    """tile_target_weight * the tile head's error (`deltasim.models.tile_target`); None when off."""
 
 
 def world_model_losses(
@@ -138,8 +138,8 @@ def world_model_losses(
     tile_loss = None
     if model.tile_target is not None:  # beyond the paper: the action state reconstructs the player's tiles
         h_action = rearrange(out.hidden, "b (t n) e -> b t n e", n=model.tokens_per_block)[:, :, model.action_offset]
-        tile_mse = model.tile_target.loss(h_action, frames_in, valid_frames)
-        tile_loss = c.tile_target_weight * tile_mse
+        tile_error = model.tile_target.loss(h_action, frames_in, valid_frames)  # MSE, or CE of the materials
+        tile_loss = c.tile_target_weight * tile_error
     with torch.no_grad():
         metrics = {
             "latent_ce": latent_ce.detach(),
@@ -156,6 +156,6 @@ def world_model_losses(
             hits = (out.logits_unlocks > 0) & unlocks  # (B, T, A)
             metrics["unlock_recall"] = hits.sum().float() / unlocks.sum().clamp(min=1).float()
         if tile_loss is not None:
-            metrics["tile_mse"] = tile_mse.detach()
+            metrics["tile_mse" if model.tile_target.kind == "pixels" else "tile_ce"] = tile_error.detach()
     total = latents + rewards_loss + ends + (unlock_loss if memory else 0.0) + (0.0 if tile_loss is None else tile_loss)
     return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss, tile_loss)

@@ -64,6 +64,9 @@ class WorldModelStageConfig:
     """Beyond the paper: weight of an auxiliary loss asking the action-position state to reconstruct the player's
     3x3 tiles (`WorldModelConfig.tile_target_weight`; default: the preset's, 0 = off). With --init-from a world
     model without one, the training-only head starts fresh and the model first predicts exactly as before."""
+    tile_target: Literal["pixels", "materials"] = "pixels"
+    """With --tile-target-weight: what the head predicts, the tiles' pixels or (Crafter) their ground materials
+    (`WorldModelConfig.tile_target`)."""
     context_blocks: int | None = None
     """Beyond the paper: blocks (frames) of the world model's context (`TransformerConfig.max_blocks`) and of each
     world-model training segment (default: the preset's, 21 for Crafter). With --init-from a world model of a
@@ -164,6 +167,9 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.world_model.fovea_lr_scale = stage.fovea_lr_scale
     if stage.tile_target_weight is not None:
         config.world_model.tile_target_weight = stage.tile_target_weight
+    config.world_model.tile_target = stage.tile_target
+    if stage.tile_target == "materials" and stage.tile_target_weight and env_id != "crafter":
+        raise ValueError(f"--tile-target materials reads Crafter's tiles, this store is {env_id!r}")
     if stage.context_blocks is not None:
         config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:

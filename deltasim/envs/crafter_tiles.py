@@ -1,0 +1,50 @@
+"""Which ground material lies on each tile next to the player in a Crafter frame, read from the pixels.
+
+Crafter draws its local view as 9x7 tiles of 7 px from pixel (0, 0), the player on tile (row 3, column 4), each
+ground tile a fixed texture that night only darkens. `tile_materials` gives each of the player's 8 neighbouring
+tiles the texture nearest in squared error after its best brightness factor (session 26's classifier, in torch):
+labels for the world model's tile target (`WorldModelConfig.tile_target = "materials"`). Creatures and plants drawn
+over a tile make it read as the nearest material.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from einops import rearrange
+
+MATERIALS: tuple[str, ...] = ("water", "grass", "stone", "path", "sand", "tree", "lava", "coal", "iron", "diamond",
+                              "table", "furnace")
+"""Crafter's ground materials (`crafter/data.yaml`), one texture each; the class order of `tile_materials`."""
+UNIT = 7
+"""Pixels per tile."""
+NEIGHBOURS: tuple[tuple[int, int], ...] = ((2, 3), (2, 4), (2, 5), (3, 3), (3, 5), (4, 3), (4, 4), (4, 5))
+"""(row, column) of the 8 tiles around the player's (3, 4)."""
+
+
+def material_textures() -> torch.Tensor:
+    """(M, 3, 7, 7) float in [0, 1]: each material's texture as Crafter draws it at 7 px."""
+    import crafter
+    from crafter import engine
+
+    textures = engine.Textures(Path(crafter.__file__).parent / "assets")
+    # Crafter keeps textures (x, y, c); frames are (c, y, x).
+    stack = np.stack([textures.get(m, (UNIT, UNIT))[..., :3].transpose(2, 1, 0) for m in MATERIALS]) / 255.0
+    return torch.as_tensor(stack, dtype=torch.float32)
+
+
+def tile_materials(frames: torch.Tensor, textures: torch.Tensor) -> torch.Tensor:
+    """frames (..., 3, 64, 64) float in [0, 1], textures (M, 3, 7, 7) -> (..., 8) int64 index into MATERIALS of the
+    player's 8 neighbouring tiles (`NEIGHBOURS` order): the texture that, scaled by its best brightness factor
+    (clipped to [0.3, 1.5]), is nearest in squared error."""
+    rows, cols = zip(*NEIGHBOURS, strict=True)
+    grid = rearrange(frames[..., : 7 * UNIT, : 9 * UNIT], "... c (r u) (k v) -> ... r k (c u v)", u=UNIT, v=UNIT)
+    tiles = grid[..., list(rows), list(cols), :]  # (..., 8, 147)
+    flat = textures.reshape(len(textures), -1).to(tiles)  # (M, 147)
+    dots = tiles @ flat.T  # (..., 8, M)
+    norms = (flat ** 2).sum(-1)  # (M,)
+    scale = (dots / norms).clamp(0.3, 1.5)
+    error = (tiles ** 2).sum(-1, keepdim=True) - 2 * scale * dots + scale ** 2 * norms
+    return error.argmin(-1)
