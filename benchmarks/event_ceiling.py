@@ -118,11 +118,11 @@ def main() -> None:
     for temperature in args.dream_temperatures:  # the same dream with colder Δ-token sampling
         predictors[f"dream@{temperature:g}"] = (replay_in_dream(ckpt, rows, ref_rows["actions"], args.seed + 11,
                                                                 temperature=temperature), ref_rows, groups)
-    for extra in args.extra_ckpts:  # other world models' dreams from the same states under the same actions
-        predictors[f"dream:{extra.stem}"] = (replay_in_dream(load_checkpoint(extra), rows, ref_rows["actions"],
-                                                             args.seed + 11), ref_rows, groups)
+    dreams = {"dream": ckpt, **{f"dream:{extra.stem}": load_checkpoint(extra) for extra in args.extra_ckpts}}
+    for name, source in list(dreams.items())[1:]:  # other world models' dreams from the same states and actions
+        predictors[name] = (replay_in_dream(source, rows, ref_rows["actions"], args.seed + 11), ref_rows, groups)
     for k in args.short_contexts:  # every dream again from a shorter real context of the same states
-        for name, source in [("dream", ckpt)] + [(f"dream:{e.stem}", load_checkpoint(e)) for e in args.extra_ckpts]:
+        for name, source in dreams.items():
             predictors[f"{name}@ctx{k}"] = (replay_in_dream(source, rows, ref_rows["actions"], args.seed + 11,
                                                             context=k), ref_rows, groups)
     result = {"ckpt": str(args.ckpt), "envs": args.envs, "context": context, "snapshots": args.snapshots, "copies": copies,

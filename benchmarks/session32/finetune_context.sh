@@ -1,24 +1,7 @@
 #!/usr/bin/env bash
-# Session 32: the shipped world model fine-tuned UPDATES more updates with a context of BLOCKS frames (training
-# segments as long; the file's 21 positions kept, each new block starting as its last one; BLOCKS=21: the control
-# with the shipped context) on runs/s23/agentmix (benchmarks/session23/collect.sh) with session 27's recipe
-# (`every` unlock targets, a quarter of each batch centred on an event, half the I-tokens from the shipped
-# decoder's open-loop frames) as session 31's finetune_fovea.sh. The shipped tokenizer and agent are kept.
-# Resumable: run it again after a kill. Out: runs/s32/NAME.safetensors.
+# Session 32: the shipped world model fine-tuned UPDATES more updates (finetune.sh) with a context of BLOCKS frames
+# (training segments as long; the file's 21 positions kept, each new block starting as its last one; BLOCKS=21: the
+# control with the shipped context). Out: runs/s32/NAME.safetensors.
 #   [THREADS=N] benchmarks/session32/finetune_context.sh NAME BLOCKS [UPDATES]
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-NAME=$1 BLOCKS=$2 UPDATES=${3:-600}
-BASE=checkpoints/crafter-cpu.safetensors
-OUT=runs/s32/$NAME
-mkdir -p runs/s32
-uptime
-RESUME=()
-if [ -d "$OUT.wm.safetensors.run" ]; then RESUME=(--resume); fi
-.venv/bin/python train_world_model.py --data runs/s23/agentmix --preset cpu --achievement-memory --unlock-targets every \
-  --init-from "$BASE" --init-components tokenizer world_model \
-  --tokenizer-scroll-skip 7 --tokenizer-scroll-still --tokenizer-scroll-target --context-blocks "$BLOCKS" \
-  --tokenizer-steps 0 --world-model-steps "$UPDATES" --event-fraction 0.25 --eval-every 300 \
-  --out "$OUT.wm.safetensors" --threads "${THREADS:-1}" --no-progress "${RESUME[@]}"
-.venv/bin/python benchmarks/session9/combine.py "$OUT.wm.safetensors" "$BASE" "$OUT.safetensors"
-echo "$NAME DONE $(date)"
+exec "$(dirname "$0")/finetune.sh" "$1" "${3:-600}" --context-blocks "$2"

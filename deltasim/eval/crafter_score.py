@@ -161,18 +161,31 @@ def score_interval(
         raise ValueError(f"score_interval: {len(groups)} groups for {len(unlocked)} episodes")
     else:
         index = np.unique(np.asarray(groups), return_inverse=True)[1].reshape(-1)  # (n,) group of each episode
-    num_groups = int(index.max()) + 1
     rng = np.random.default_rng(seed)
+    weights = _round_weights(rng, rounds, index, method)  # (R, n)
+    return _percentile_interval(_score_of_rates(_round_rates(unlocked, weights, rng, method, prior)), level)
+
+
+def _round_weights(rng: np.random.Generator, rounds: int, index: np.ndarray, method: str) -> np.ndarray:
+    """(R, n) weight of each episode in each round, one draw per group (`index` (n,): the group of each episode):
+    `bootstrap` how often its group was drawn among as many draws as groups, `bayes` its group's Exp(1) weight."""
+    num_groups = int(index.max()) + 1
     if method == "bootstrap":
-        members = np.zeros((num_groups, len(unlocked)))  # (G, n) 0/1
-        members[index, np.arange(len(unlocked))] = 1.0
-        counts = np.stack([np.bincount(row, minlength=num_groups) for row in
-                           rng.integers(0, num_groups, size=(rounds, num_groups))])  # (R, G) draws of each group
-        weights = counts @ members  # (R, n)
-        rates = 100.0 * (weights @ unlocked) / weights.sum(axis=1, keepdims=True)
-        return _percentile_interval(_score_of_rates(rates), level)
-    weights = rng.standard_exponential((rounds, num_groups))[:, index]  # (R, n)
-    return _percentile_interval(_score_of_rates(posterior_rates(unlocked, weights, rng, prior)), level)
+        picks = rng.integers(0, num_groups, size=(rounds, num_groups))  # (R, G)
+        counts = np.zeros((rounds, num_groups))
+        np.add.at(counts, (np.arange(rounds)[:, None], picks), 1.0)
+    else:
+        counts = rng.standard_exponential((rounds, num_groups))
+    return counts[:, index]
+
+
+def _round_rates(unlocked: np.ndarray, weights: np.ndarray, rng: np.random.Generator, method: str,
+                 prior: float) -> np.ndarray:
+    """Success rates (percent) of each round: unlocked (n, 22), weights (R, n) -> (R, 22); the weighted rates
+    (`bootstrap`) or draws from their posteriors (`bayes`, `posterior_rates`)."""
+    if method == "bootstrap":
+        return 100.0 * (weights @ unlocked) / weights.sum(axis=1, keepdims=True)
+    return posterior_rates(unlocked, weights, rng, prior)
 
 
 def posterior_rates(unlocked: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
@@ -204,11 +217,6 @@ def _percentile_interval(draws: np.ndarray, level: float) -> tuple[float, float]
     return float(np.percentile(draws, tail)), float(np.percentile(draws, 100.0 - tail))
 
 
-def _scores(unlocked: np.ndarray) -> np.ndarray:
-    """Crafter scores (percent) of resampled episode sets: unlocked (R, n, 22) 0/1 -> (R,)."""
-    return _score_of_rates(100.0 * unlocked.mean(axis=1))
-
-
 def _score_of_rates(rates: np.ndarray) -> np.ndarray:
     """Crafter scores (percent) of rates (R, 22) in percent -> (R,)."""
     return np.exp(np.log1p(rates).mean(axis=1)) - 1.0
@@ -228,13 +236,9 @@ def paired_score_difference(
     _check_bootstrap("paired_score_difference", rounds, level, method, prior)
     a, b = _unlocked(first).astype(np.float64), _unlocked(second).astype(np.float64)  # (n, 22)
     rng = np.random.default_rng(seed)
-    if method == "bootstrap":
-        picks = rng.integers(0, len(a), size=(rounds, len(a)))  # (R, n)
-        draws = _scores(b[picks]) - _scores(a[picks])
-    else:
-        weights = rng.standard_exponential((rounds, len(a)))  # (R, n), shared by both agents
-        draws = (_score_of_rates(posterior_rates(b, weights, rng, prior))
-                 - _score_of_rates(posterior_rates(a, weights, rng, prior)))
+    weights = _round_weights(rng, rounds, np.arange(len(a)), method)  # (R, n), shared by both agents
+    draws = (_score_of_rates(_round_rates(b, weights, rng, method, prior))
+             - _score_of_rates(_round_rates(a, weights, rng, method, prior)))
     low, high = _percentile_interval(draws, level)
-    point = float((_scores(b[None]) - _scores(a[None]))[0])
+    point = crafter_score(100.0 * b.mean(axis=0)) - crafter_score(100.0 * a.mean(axis=0))
     return point, low, high

@@ -17,16 +17,27 @@ from einops import rearrange
 from torch import nn
 
 
+def check_box(box: tuple[int, int, int, int], frame_shape: tuple[int, int, int]) -> None:
+    """ValueError unless box = (top, bottom, left, right) lies inside frames of `frame_shape` (C, H, W)."""
+    top, bottom, left, right = box
+    _, height, width = frame_shape
+    if not (0 <= top < bottom <= height and 0 <= left < right <= width):
+        raise ValueError(f"fovea_box {box}: needs 0 <= top < bottom <= {height} and 0 <= left < right <= {width}")
+
+
+def box_pixels(frames: torch.Tensor, box: tuple[int, int, int, int]) -> torch.Tensor:
+    """The pixels inside `box` of frames (..., C, H, W), flattened: (..., C * h * w)."""
+    top, bottom, left, right = box
+    return rearrange(frames[..., top:bottom, left:right], "... c h w -> ... (c h w)")
+
+
 class Fovea(nn.Module):
     """Frames (N, C, H, W) -> (N, embed_dim): an MLP of the pixels inside `box` = (top, bottom, left, right)."""
 
     def __init__(self, box: tuple[int, int, int, int], hidden: int, embed_dim: int,
                  frame_shape: tuple[int, int, int] = (3, 64, 64), lr_scale: float = 1.0) -> None:
         super().__init__()
-        top, bottom, left, right = box
-        channels, height, width = frame_shape
-        if not (0 <= top < bottom <= height and 0 <= left < right <= width):
-            raise ValueError(f"fovea_box {box}: needs 0 <= top < bottom <= {height} and 0 <= left < right <= {width}")
+        check_box(box, frame_shape)
         if hidden < 1:
             raise ValueError(f"fovea_dim must be >= 1 for a fovea, got {hidden}")
         if not lr_scale > 0:
@@ -34,7 +45,8 @@ class Fovea(nn.Module):
         self.box = tuple(box)
         self.lr_scale = float(lr_scale)
         """Learning-rate multiplier of these parameters (`deltasim.training.optim.lr_scales`)."""
-        pixels = channels * (bottom - top) * (right - left)
+        top, bottom, left, right = box
+        pixels = frame_shape[0] * (bottom - top) * (right - left)
         self.net = nn.Sequential(nn.Linear(pixels, hidden), nn.ReLU(), nn.Linear(hidden, embed_dim))
         self.zero_output()
 
@@ -44,6 +56,4 @@ class Fovea(nn.Module):
         nn.init.zeros_(self.net[-1].bias)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        top, bottom, left, right = self.box
-        crop = frames[:, :, top:bottom, left:right]  # (N, C, h, w)
-        return self.net(rearrange(crop, "n c h w -> n (c h w)"))  # (N, E)
+        return self.net(box_pixels(frames, self.box))  # (N, C, H, W) -> (N, E)

@@ -21,6 +21,7 @@ from einops import rearrange
 from torch import nn
 
 from deltasim.envs.crafter_tiles import MATERIALS, NEIGHBOURS, material_textures, tile_materials
+from deltasim.models.fovea import box_pixels, check_box
 
 
 class TileTarget(nn.Module):
@@ -30,14 +31,12 @@ class TileTarget(nn.Module):
     def __init__(self, box: tuple[int, int, int, int], embed_dim: int,
                  frame_shape: tuple[int, int, int] = (3, 64, 64), kind: str = "pixels") -> None:
         super().__init__()
-        top, bottom, left, right = box
-        channels, height, width = frame_shape
-        if not (0 <= top < bottom <= height and 0 <= left < right <= width):
-            raise ValueError(f"fovea_box {box}: needs 0 <= top < bottom <= {height} and 0 <= left < right <= {width}")
+        check_box(box, frame_shape)
         if kind not in ("pixels", "materials"):
             raise ValueError(f"tile_target must be 'pixels' or 'materials', got {kind!r}")
         self.box, self.kind = tuple(box), kind
-        out = channels * (bottom - top) * (right - left) if kind == "pixels" else len(NEIGHBOURS) * len(MATERIALS)
+        top, bottom, left, right = box
+        out = frame_shape[0] * (bottom - top) * (right - left) if kind == "pixels" else len(NEIGHBOURS) * len(MATERIALS)
         self.net = nn.Sequential(nn.Linear(embed_dim, embed_dim), nn.ReLU(), nn.Linear(embed_dim, out))
         if kind == "materials":  # the classifier's textures: not a parameter, not saved
             self.register_buffer("textures", material_textures(), persistent=False)
@@ -46,8 +45,7 @@ class TileTarget(nn.Module):
         """What to predict: frames (B, T, C, H, W) -> pixels (B, T, P) float or materials (B, T, 8) int64."""
         if self.kind == "materials":
             return tile_materials(frames.float(), self.textures)
-        top, bottom, left, right = self.box
-        return rearrange(frames[..., top:bottom, left:right], "b t c h w -> b t (c h w)")
+        return box_pixels(frames, self.box)
 
     def forward(self, h_action: torch.Tensor) -> torch.Tensor:
         out = self.net(h_action)
