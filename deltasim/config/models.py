@@ -185,6 +185,10 @@ class WorldModelConfig:
     tile_target: Literal["pixels", "materials"] = "pixels"
     """What the tile head predicts: the pixels, or (Crafter) the ground material of each of the 8 tiles around the
     player, read from the frame (`deltasim.envs.crafter_tiles`), rare materials weighted up."""
+    inventory_target_weight: float = 0.0
+    """Beyond the paper (0 = off; Crafter): weight of an auxiliary loss in which a training-only head names the count
+    of each of the 16 inventory items in each block's frame (read exactly from the frame,
+    `deltasim.envs.crafter_inventory`) from the action-position state (`deltasim.models.inventory_target`)."""
     reward_head: Literal["two_hot", "sign"] = "two_hot"
     """`two_hot`: categorical over symlog(reward), imagined reward = its mean (Crafter); `sign`: 3 classes
     sign(r) + 1, imagined reward sampled (Atari)."""

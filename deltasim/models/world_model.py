@@ -11,6 +11,7 @@ first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction insi
 reward head (two-hot over symlog, or 3 sign classes) and the termination head (2 classes) read the
 action position. With achievement memory (`num_achievements` > 0) the action token also carries an embedding
 of the achievements unlocked so far, and an unlock head (one logit per achievement) reads the action position.
+Training-only heads on the same state (tiles, inventory; beyond the paper) come from `state_targets.py`.
 
 Training losses and their masks live in `world_model_loss.py` (padding made canonical at the input by
 `block_padding.py`), the reward-head readouts in `reward_readout.py` and the incremental decoding
@@ -33,7 +34,9 @@ from deltasim.models import world_model_decoding as decoding
 from deltasim.models.conv import FrameEncoder
 from deltasim.models.fovea import Fovea
 from deltasim.models.init import init_weights
+from deltasim.models.inventory_target import InventoryTarget
 from deltasim.models.kv_cache import KVCache, RowKVCache
+from deltasim.models.state_targets import state_targets
 from deltasim.models.tile_target import TileTarget
 from deltasim.models.transformer import Transformer
 from deltasim.models.two_hot import TwoHot
@@ -101,12 +104,9 @@ class WorldModel(nn.Module):
         if self.num_achievements:
             self.unlocked_embedding = nn.Linear(self.num_achievements, e, bias=False)
             self.head_unlocks = make_head(e, self.num_achievements)
-        self.tile_target: TileTarget | None = None
-        if config.tile_target_weight < 0 or (config.tile_target_weight and not config.use_i_tokens):
-            raise ValueError("WorldModelConfig: tile_target_weight must be >= 0 and needs I-tokens (use_i_tokens), "
-                             f"got {config.tile_target_weight}")
-        if config.tile_target_weight:
-            self.tile_target = TileTarget(config.fovea_box, e, FRAME_SHAPE, config.tile_target)
+        self.tile_target: TileTarget | None
+        self.inventory_target: InventoryTarget | None
+        self.tile_target, self.inventory_target = state_targets(config, FRAME_SHAPE)  # training-only heads
         self.two_hot = TwoHot(config.reward_bins, *config.reward_range)
         self.apply(init_weights)
         if self.num_achievements:  # prior: an unlock is rare (~1 in 400 achievement-steps of Crafter data)

@@ -16,7 +16,9 @@ steps, and the reward head's target becomes r - (number of unlocks), the rest of
 paper), on every achievement at every real step: where an achievement is still locked that is the same target,
 and the repeats (a second drink, a tenth sapling) add examples of what a `do` facing water does. With
 `tile_target_weight` > 0 (beyond the paper) tile_target_weight * the MSE of the action-position state's
-reconstruction of the player's tiles (`deltasim.models.tile_target`) joins the total.
+reconstruction of the player's tiles (`deltasim.models.tile_target`) joins the total, and with
+`inventory_target_weight` > 0 inventory_target_weight * the cross-entropy of its naming of the frame's inventory
+counts (`deltasim.models.inventory_target`).
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ class WorldModelLosses:
     unlocks: torch.Tensor | None = None
     tiles: torch.Tensor | None = None
     """tile_target_weight * the tile head's error (`deltasim.models.tile_target`); None when off."""
+    inventory: torch.Tensor | None = None
+    """inventory_target_weight * the inventory head's CE (`deltasim.models.inventory_target`); None when off."""
 
 
 def world_model_losses(
@@ -135,11 +139,14 @@ def world_model_losses(
         bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), target.float(), reduction="none")
         unlock_bce = (bce * counted).sum() / valid_frames.sum().clamp(min=1.0)
         unlock_loss = c.unlocks_weight * unlock_bce
-    tile_loss = None
+    tile_loss = inventory_loss = None
+    h_action = rearrange(out.hidden, "b (t n) e -> b t n e", n=model.tokens_per_block)[:, :, model.action_offset]
     if model.tile_target is not None:  # beyond the paper: the action state reconstructs the player's tiles
-        h_action = rearrange(out.hidden, "b (t n) e -> b t n e", n=model.tokens_per_block)[:, :, model.action_offset]
         tile_error = model.tile_target.loss(h_action, frames_in, valid_frames)  # MSE, or CE of the materials
         tile_loss = c.tile_target_weight * tile_error
+    if model.inventory_target is not None:  # beyond the paper: the action state names the inventory counts
+        inventory_ce = model.inventory_target.loss(h_action, frames_in, valid_frames)
+        inventory_loss = c.inventory_target_weight * inventory_ce
     with torch.no_grad():
         metrics = {
             "latent_ce": latent_ce.detach(),
@@ -157,5 +164,9 @@ def world_model_losses(
             metrics["unlock_recall"] = hits.sum().float() / unlocks.sum().clamp(min=1).float()
         if tile_loss is not None:
             metrics["tile_mse" if model.tile_target.kind == "pixels" else "tile_ce"] = tile_error.detach()
-    total = latents + rewards_loss + ends + (unlock_loss if memory else 0.0) + (0.0 if tile_loss is None else tile_loss)
-    return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss, tile_loss)
+        if inventory_loss is not None:
+            metrics["inventory_ce"] = inventory_ce.detach()
+            metrics["inventory_accuracy"] = model.inventory_target.accuracy(h_action, frames_in, valid_frames)
+    extras = [x for x in (unlock_loss, tile_loss, inventory_loss) if x is not None]
+    total = latents + rewards_loss + ends + sum(extras)
+    return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss, tile_loss, inventory_loss)

@@ -32,6 +32,8 @@ FOVEA_PREFIX = ("fovea.",)
 """Tensors of a world model's fovea (`WorldModelConfig.fovea_dim`)."""
 TILE_TARGET_PREFIX = ("tile_target.",)
 """Tensors of a world model's training-only tile head (`WorldModelConfig.tile_target_weight`)."""
+INVENTORY_TARGET_PREFIX = ("inventory_target.",)
+"""Tensors of a world model's training-only inventory head (`WorldModelConfig.inventory_target_weight`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SCROLL_SKIP_PREFIX = ("scroll_gates.",)
@@ -90,7 +92,7 @@ def load_weights(
 def load_world_model(ckpt, net: nn.Module) -> None:
     """Load a `Checkpoint`'s world model into `net`. A net with achievement memory may start from a file without
     it (the unlocked-set embedding at zero), a net with a fovea from a file without one (its zero output), a net
-    with a tile head from a file without one (a training-only head, freshly initialised), and a net with a longer
+    with a tile or inventory head from a file without one (training-only heads, freshly initialised), and a net with a longer
     context (`transformer.max_blocks`) from a file with a shorter one (`longer_positions`): all
     first predict exactly as the file's model on what the file's context holds; anything else must match exactly
     (CheckpointError)."""
@@ -110,6 +112,9 @@ def load_world_model(ckpt, net: nn.Module) -> None:
     if source.tile_target_weight == 0 and any(k.startswith(TILE_TARGET_PREFIX) for k in own):
         state = with_own_tensors(net, state, TILE_TARGET_PREFIX)  # a training-only head: no prediction changes
         gained.append("a fresh tile head")
+    if source.inventory_target_weight == 0 and any(k.startswith(INVENTORY_TARGET_PREFIX) for k in own):
+        state = with_own_tensors(net, state, INVENTORY_TARGET_PREFIX)  # training-only too
+        gained.append("a fresh inventory head")
     if gained:
         load_state_strict(net, state, f"{ckpt.path} [world_model] + {' + '.join(gained)}")
     else:

@@ -67,6 +67,11 @@ class WorldModelStageConfig:
     tile_target: Literal["pixels", "materials"] = "pixels"
     """With --tile-target-weight: what the head predicts, the tiles' pixels or (Crafter) their ground materials
     (`WorldModelConfig.tile_target`)."""
+    inventory_target_weight: float | None = None
+    """Beyond the paper (Crafter): weight of an auxiliary loss asking the action-position state to name the frame's
+    16 inventory counts (`WorldModelConfig.inventory_target_weight`; default: the preset's, 0 = off). With
+    --init-from a world model without one, the training-only head starts fresh and the model first predicts
+    exactly as before."""
     context_blocks: int | None = None
     """Beyond the paper: blocks (frames) of the world model's context (`TransformerConfig.max_blocks`) and of each
     world-model training segment (default: the preset's, 21 for Crafter). With --init-from a world model of a
@@ -133,6 +138,10 @@ class WorldModelStageConfig:
                                                     or (self.tile_target_weight and not self.use_i_tokens)):
             raise ValueError(f"--tile-target-weight must be >= 0 and needs I-tokens (--use-i-tokens), got "
                              f"{self.tile_target_weight}")
+        if self.inventory_target_weight is not None and (self.inventory_target_weight < 0
+                                                         or (self.inventory_target_weight and not self.use_i_tokens)):
+            raise ValueError(f"--inventory-target-weight must be >= 0 and needs I-tokens (--use-i-tokens), got "
+                             f"{self.inventory_target_weight}")
         if self.context_blocks is not None and self.context_blocks < 2:
             raise ValueError(f"--context-blocks must be >= 2, got {self.context_blocks}")
         if self.tokenizer_scroll_skip is not None and self.tokenizer_scroll_skip < 0:
@@ -170,6 +179,10 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
     config.world_model.tile_target = stage.tile_target
     if stage.tile_target == "materials" and stage.tile_target_weight and env_id != "crafter":
         raise ValueError(f"--tile-target materials reads Crafter's tiles, this store is {env_id!r}")
+    if stage.inventory_target_weight is not None:
+        config.world_model.inventory_target_weight = stage.inventory_target_weight
+    if config.world_model.inventory_target_weight and env_id != "crafter":
+        raise ValueError(f"--inventory-target-weight reads Crafter's inventory, this store is {env_id!r}")
     if stage.context_blocks is not None:
         config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:
