@@ -11,7 +11,7 @@ so running it with `PYTHONPATH` on a worktree of an older commit compares dream 
 actor-critic beside the frozen tokenizer, world model and start bank (how sessions 4 and 5 shipped their agent);
 `--init-from CKPT` starts from that checkpoint's actor-critic; `--curve-every N` scores the agent on
 `--curve-episodes` real episodes every N updates (a learning curve, `--curve-png`); `--lr`, `--batch`,
-`--horizon`, `--entropy-weight`, `--unlocked-input`, `--starts-newest N` (starts only in the store's newest N episodes)
+`--horizon`, `--world-model-burn-in`, `--entropy-weight`, `--unlocked-input`, `--starts-newest N` (starts only in the store's newest N episodes)
 and `--late-fraction F --late-from S` (that share of starts at episode steps >= S) override the actor-critic's
 settings; `--eval-seeds` scores the final agent on several 96-episode world sets; `--reset-actor-head` zeroes the
 warm-started agent's policy layer (a uniform policy on its learnt features and critic: the reset against the
@@ -65,6 +65,8 @@ def main() -> None:
                         help="imagined rollouts per update (default: the checkpoint's actor_critic.batch_size)")
     parser.add_argument("--horizon", type=int, default=None,
                         help="imagined steps per rollout (default: the checkpoint's actor_critic.horizon)")
+    parser.add_argument("--world-model-burn-in", type=int, default=None,
+                        help="real transitions priming the world model per start (default: the LSTMs' burn_in)")
     parser.add_argument("--entropy-weight", type=float, default=None,
                         help="weight of the entropy bonus (default: the checkpoint's actor_critic.entropy_weight)")
     parser.add_argument("--unlocked-input", action="store_true",
@@ -95,6 +97,8 @@ def main() -> None:
         config.horizon = args.horizon
     if args.entropy_weight is not None:
         config.entropy_weight = args.entropy_weight
+    if args.world_model_burn_in is not None:
+        config.world_model_burn_in = args.world_model_burn_in
     if args.late_fraction is not None:
         config.late_start_fraction = args.late_fraction
     if args.late_from is not None:
@@ -110,7 +114,7 @@ def main() -> None:
         torch.nn.init.zeros_(net.actor.weight)
         torch.nn.init.zeros_(net.actor.bias)
     trainer = ActorCriticTrainer(net, components.tokenizer, components.world_model,
-                                 StoreStarts(sampler, config.burn_in, newest=args.starts_newest,
+                                 StoreStarts(sampler, config.dream_burn_in, newest=args.starts_newest,
                                             late_fraction=config.late_start_fraction,
                                             late_from=config.late_start_step), config, "cpu",
                                  seed=args.seed)

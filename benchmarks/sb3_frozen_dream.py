@@ -83,7 +83,7 @@ def main() -> None:
         if getattr(args, name) is not None:
             setattr(config.dyna, f"sb3_{name}", getattr(args, name))
     sampler = SegmentSampler(EpisodeStore.open(args.store), "train", alpha=config.sampler.alpha, seed=args.seed)
-    starts = StoreStarts(sampler, config.actor_critic.burn_in, newest=args.starts_newest)
+    starts = StoreStarts(sampler, config.actor_critic.dream_burn_in, newest=args.starts_newest)
     agent = SB3Agent(args.algo, config, components.tokenizer, components.world_model, starts, "cpu", seed=args.seed)
     chunk = args.curve_every or args.steps
     curve, train_s, imagined, entropy, paid = [], 0.0, None, None, {}

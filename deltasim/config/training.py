@@ -77,6 +77,11 @@ class ActorCriticConfig:
     """Imagined steps per rollout (Atari: 20)."""
     burn_in: int = 5
     """Real frames fed to the LSTMs before imagining (segments of burn_in + 1 frames)."""
+    world_model_burn_in: int | None = None
+    """Beyond the paper: real transitions the dream's world model is primed with at each imagination start, at
+    least `burn_in` (the LSTMs burn in on the last `burn_in` of them); None: `burn_in`, one burn-in for both as in
+    the paper. A world model with a longer context (`train_world_model.py --context-blocks`) can then read more of
+    the past than the policy does."""
     batch_size: int = 86
     """Imagined rollouts per update (Atari: 64)."""
     lr: float = 1e-4
@@ -104,6 +109,11 @@ class ActorCriticConfig:
     """Learning-rate multiplier of that input's weights: they start at zero and must grow to the scale of the
     frame features, which Adam at the base lr takes thousands of updates for (session 12: 150 updates at 1e-4
     moved them by ~1e-3 and changed the policy by a total variation of 0.002)."""
+
+    @property
+    def dream_burn_in(self) -> int:
+        """Real transitions per imagination start: `world_model_burn_in`, or `burn_in` where that is None."""
+        return self.burn_in if self.world_model_burn_in is None else self.world_model_burn_in
 
 
 @dataclass

@@ -59,6 +59,14 @@ class StartContexts:
         unlocked = None if self.unlocked is None else self.unlocked[index]
         return StartContexts(self.frames[index], self.actions[index], self.mask[index], unlocked)
 
+    def last(self, k: int) -> StartContexts:
+        """The contexts cut to their last k transitions (k + 1 frames, the same last frame); 0 <= k <= n."""
+        if not 0 <= k <= self.burn_in:
+            raise ValueError(f"StartContexts.last: k must be in [0, {self.burn_in}], got {k}")
+        unlocked = None if self.unlocked is None else self.unlocked[:, -(k + 1):]
+        return StartContexts(self.frames[:, -(k + 1):], self.actions[:, self.burn_in - k:], self.mask[:, -(k + 1):],
+                             unlocked)
+
     def unlocked_bits(self, width: int, device: torch.device | str) -> torch.Tensor:
         """(S, n+1, width) bool on `device`: `unlocked` (zeros where None or padded; width 0 for a world model
         without achievement memory, which ignores them); ValueError for another width than the contexts carry."""

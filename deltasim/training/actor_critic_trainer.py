@@ -4,7 +4,8 @@ The trainer owns ONE `DreamVectorEnv` in tensor mode with `num_envs` = the batch
 tokenizer and world model (eval mode, no gradient through the env). Per update it samples real segments of
 burn_in + 1 frames, resets every dream row from them (`reset(options={"starts": ...})`), burns the online and
 target LSTMs in on the first burn_in frames (padding masked), and imagines `horizon` steps from the last,
-real frame with `rollout_loss`. The target network is Polyak-averaged after the loss and before the Adam step.
+real frame with `rollout_loss`. With `world_model_burn_in` (beyond the paper) the segments are that long and prime
+the world model, and the LSTMs burn in on the last burn_in of them. The target network is Polyak-averaged after the loss and before the Adam step.
 There is no second imagination code path: SB3 agents and this trainer step the same env class.
 """
 
@@ -43,6 +44,12 @@ class ActorCriticTrainer:
             raise ValueError(
                 f"ActorCriticTrainer: need horizon >= 1, batch_size >= 1, burn_in >= 0; got {config.horizon}, "
                 f"{config.batch_size}, {config.burn_in}"
+            )
+        max_blocks = getattr(getattr(getattr(world_model, "config", None), "transformer", None), "max_blocks", None)
+        if config.dream_burn_in < config.burn_in or (max_blocks and config.dream_burn_in + 1 > max_blocks):
+            raise ValueError(
+                f"ActorCriticTrainer: world_model_burn_in ({config.dream_burn_in}) must be at least burn_in "
+                f"({config.burn_in}) and leave the world model's context ({max_blocks} blocks) a block to imagine in"
             )
         self.device = torch.device(device)
         self.config = config
@@ -97,20 +104,21 @@ class ActorCriticTrainer:
     def _train_step(self, contexts: StartContexts | None) -> StepResult:
         config, b = self.config, self.config.batch_size
         contexts = self.sample_contexts() if contexts is None else contexts
-        if len(contexts) != b or contexts.burn_in != config.burn_in:
+        if len(contexts) != b or contexts.burn_in != config.dream_burn_in:
             raise ValueError(
-                f"ActorCriticTrainer.train_step: need {b} contexts of {config.burn_in} burn-in transitions, "
+                f"ActorCriticTrainer.train_step: need {b} contexts of {config.dream_burn_in} burn-in transitions, "
                 f"got {len(contexts)} of {contexts.burn_in}"
             )
         self.tokenizer.eval()
         self.world_model.eval()
         self.env.starts = StartBank(contexts)
         obs, _ = self.env.reset(options={"starts": contexts})  # (B, 64, 64, 3) uint8: the last, real frame
-        past = contexts.float_frames(self.device)[:, :-1]  # (B, n, 3, 64, 64)
-        past_mask = contexts.mask[:, :-1].to(self.device)  # (B, n)
+        lstm_contexts = contexts.last(config.burn_in)  # the LSTMs read the last burn_in of the world model's
+        past = lstm_contexts.float_frames(self.device)[:, :-1]  # (B, n, 3, 64, 64)
+        past_mask = lstm_contexts.mask[:, :-1].to(self.device)  # (B, n)
         past_unlocked = None
         if config.unlocked_input:  # (B, n, A): unlocked before each burn-in frame's action
-            past_unlocked = contexts.unlocked_bits(config.unlocked_input, self.device)[:, :-1]
+            past_unlocked = lstm_contexts.unlocked_bits(config.unlocked_input, self.device)[:, :-1]
         online_state = self.online.burn_in(past, past_mask, self.online.initial_state(b), past_unlocked)
         target_state = self.target.burn_in(past, past_mask, self.target.initial_state(b), past_unlocked)
 

@@ -85,7 +85,7 @@ class DynaLoop:
         )
         self.sampler = SegmentSampler(self.store, "train", alpha=cfg.sampler.alpha, seed=opts.seed)
         ac = cfg.actor_critic
-        self.starts = StoreStarts(self.sampler, burn_in=ac.burn_in, newest=ac.starts_newest_episodes,
+        self.starts = StoreStarts(self.sampler, burn_in=ac.dream_burn_in, newest=ac.starts_newest_episodes,
                                   late_fraction=ac.late_start_fraction, late_from=ac.late_start_step)
         self.agent = make_agent(
             opts.agent,
@@ -285,7 +285,7 @@ class DynaLoop:
 
     def _checkpoint(self, epoch: int) -> None:
         ac = self.config.actor_critic
-        bank = make_start_bank(self.store, num=32, burn_in=ac.burn_in, seed=self.options.seed)
+        bank = make_start_bank(self.store, num=32, burn_in=ac.dream_burn_in, seed=self.options.seed)
         provenance = {
             "epochs": epoch,
             "train_frames": self.store.num_frames("train"),

@@ -69,6 +69,10 @@ class TrainAgentConfig:
     """Agent override: imagined steps per actor-critic rollout (`ActorCriticConfig.horizon`; presets: 15, the
     paper's Crafter value). Longer rollouts reach delayed pay (waking up takes ~11 sleeping steps per missing
     energy point) at a cost per update about proportional to the horizon."""
+    agent_world_model_burn_in: int | None = None
+    """Agent override, beyond the paper: real transitions the dream's world model reads at each imagination start
+    (`ActorCriticConfig.world_model_burn_in`; default: the LSTMs' `burn_in`, 5), at least that and less than the
+    world model's context; the LSTMs burn in on the last 5 of them."""
     collect_epsilon: float | None = None
     """Budget override: per-env probability of a uniform random action while the agent collects real
     experience (`DynaConfig.epsilon`; presets: 0.01); at most 1."""
@@ -152,6 +156,7 @@ BUDGET_FIELDS = {  # option -> (config section, field, smallest value allowed)
     "agent_updates": ("actor_critic", "steps_per_epoch", 0),
     "agent_batch": ("actor_critic", "batch_size", 1),
     "agent_horizon": ("actor_critic", "horizon", 1),
+    "agent_world_model_burn_in": ("actor_critic", "world_model_burn_in", 1),
     "collect_epsilon": ("dyna", "epsilon", 0),
     "collect_burst_length": ("dyna", "burst_length", 0),
     "collect_burst_rate": ("dyna", "burst_rate", 0),

@@ -188,7 +188,7 @@ class WorldModelStage:
     @functools.cached_property
     def start_bank(self) -> StartContexts:
         """The real starting contexts saved in every checkpoint (the store does not change during a stage)."""
-        burn_in = self.config.actor_critic.burn_in
+        burn_in = self.config.actor_critic.dream_burn_in
         return make_start_bank(self.store, num=32, burn_in=burn_in, seed=self.stage.seed)
 
     def _checkpoint(self, path: Path) -> None:
