@@ -39,9 +39,11 @@ class InventoryTarget(nn.Module):
     def forward(self, h_action: torch.Tensor) -> torch.Tensor:
         return rearrange(self.net(h_action), "... (i c) -> ... i c", i=len(ITEMS))
 
-    def loss(self, h_action: torch.Tensor, frames: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-        """The count cross-entropy over real frames, each (item, count) weighted by (its count in the batch + 1)
-        ** -0.5. h_action (B, T, E), frames (B, T, 3, 64, 64), valid (B, T) float -> scalar."""
+    def loss(self, h_action: torch.Tensor, frames: torch.Tensor, valid: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(cross-entropy, accuracy) over real frames. The CE weighs each (item, count) by (its count in the batch
+        + 1) ** -0.5; the accuracy (detached) is the share of the counts of held items (count > 0) named right.
+        h_action (B, T, E), frames (B, T, 3, 64, 64), valid (B, T) float -> two scalars."""
         target = self.targets(frames)  # (B, T, 16)
         item_valid = valid.unsqueeze(-1).expand_as(target)  # (B, T, 16)
         cell = target + CLASSES * torch.arange(len(ITEMS), device=target.device)  # (B, T, 16): item-count index
@@ -49,13 +51,7 @@ class InventoryTarget(nn.Module):
         weight = (counts + 1.0).rsqrt()[cell] * item_valid  # (B, T, 16)
         logits = self(h_action).float()  # (B, T, 16, 10)
         ce = F.cross_entropy(rearrange(logits, "b t i c -> b c t i"), target, reduction="none")  # (B, T, 16)
-        return (ce * weight).sum() / weight.sum().clamp(min=1e-8)
-
-    @torch.no_grad()
-    def accuracy(self, h_action: torch.Tensor, frames: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-        """Share of the real frames' nonzero counts (the items the player holds) the head names right: a scalar.
-        h_action (B, T, E), frames (B, T, 3, 64, 64), valid (B, T) float."""
-        target = self.targets(frames)  # (B, T, 16)
-        held = (target > 0).float() * valid.unsqueeze(-1)  # (B, T, 16)
-        hit = (self(h_action).argmax(-1) == target).float()
-        return (hit * held).sum() / held.sum().clamp(min=1.0)
+        with torch.no_grad():
+            held = (target > 0).float() * item_valid
+            accuracy = ((logits.argmax(-1) == target).float() * held).sum() / held.sum().clamp(min=1.0)
+        return (ce * weight).sum() / weight.sum().clamp(min=1e-8), accuracy

@@ -145,7 +145,7 @@ def world_model_losses(
         tile_error = model.tile_target.loss(h_action, frames_in, valid_frames)  # MSE, or CE of the materials
         tile_loss = c.tile_target_weight * tile_error
     if model.inventory_target is not None:  # beyond the paper: the action state names the inventory counts
-        inventory_ce = model.inventory_target.loss(h_action, frames_in, valid_frames)
+        inventory_ce, inventory_accuracy = model.inventory_target.loss(h_action, frames_in, valid_frames)
         inventory_loss = c.inventory_target_weight * inventory_ce
     with torch.no_grad():
         metrics = {
@@ -166,7 +166,7 @@ def world_model_losses(
             metrics["tile_mse" if model.tile_target.kind == "pixels" else "tile_ce"] = tile_error.detach()
         if inventory_loss is not None:
             metrics["inventory_ce"] = inventory_ce.detach()
-            metrics["inventory_accuracy"] = model.inventory_target.accuracy(h_action, frames_in, valid_frames)
+            metrics["inventory_accuracy"] = inventory_accuracy
     extras = [x for x in (unlock_loss, tile_loss, inventory_loss) if x is not None]
     total = latents + rewards_loss + ends + sum(extras)
     return WorldModelLosses(total, latents, rewards_loss, ends, metrics, unlock_loss, tile_loss, inventory_loss)
