@@ -1,6 +1,7 @@
 """The session-28 SB3 table of benchmarks/README.md from the result files: a row per dream (session 25's PPO
 recipe: horizon 15, entropy 0.01, 128 x 8 imagined steps per update, batch 256, 90 000 steps; real Crafter score %
-[95% episode-bootstrap interval] over 96 episodes at eval seed 1234), a column per seed, the mean and the number
+[95% episode-bootstrap interval, also for the files that carry session 32's Beta-posterior one beside it] over 96
+episodes at eval seed 1234), a column per seed, the mean and the number
 of seeds; the same PPO on the real game for 90 000 real steps; then the mean real success rate per achievement.
 
     .venv/bin/python benchmarks/session28/sb3_table.py
@@ -23,6 +24,8 @@ ROWS = {  # label -> result-file patterns, the first that exists per seed
         "sb3_frozen_dream_session28_wm_target7m_" + RECIPE, "sb3_frozen_dream_session29_shipped28_" + RECIPE),
     "session 30's Dyna epoch-12 dream (its unlock head pays a made tool 0.14; session 31)": (
         "sb3_frozen_dream_session31_dyna30e12_" + RECIPE,),
+    "session 33's `crafts` dream (the shipped world model + 600 updates on the craft-rich store; not shipped)": (
+        "sb3_frozen_dream_session33_crafts_" + RECIPE,),
     "real game, same PPO settings, 90k real steps (session 26)": ("ppo_real_session26_ent0.01_n128_b256_seed{}_90000.json",),
 }
 SEEDS = range(8)
@@ -50,7 +53,8 @@ def main() -> None:
         cells = []
         for seed in SEEDS:
             r = found.get(seed)
-            cells.append("–" if r is None else "{:.2f} [{:.2f}, {:.2f}]".format(r["crafter_score"], *r["crafter_score_ci95"]))
+            ci = None if r is None else r.get("crafter_score_ci95_bootstrap", r.get("crafter_score_ci95"))  # one method
+            cells.append("–" if r is None else "{:.2f} [{:.2f}, {:.2f}]".format(r["crafter_score"], *ci))
         mean = np.mean([r["crafter_score"] for r in found.values()])
         print(f"| {label} | " + " | ".join(cells) + f" | {mean:.2f} ({len(found)}) |")
     print("\n| real success %, mean over seeds | " + " | ".join(a.replace("_", " ") for a in ACHIEVEMENTS) + " |")
