@@ -3,15 +3,16 @@
 # unlock targets, a quarter of each batch centred on an event, half the I-tokens from the shipped decoder's open-loop
 # frames), as session 32's finetune.sh but for the store, plus EXTRA train_world_model.py flags (a tile or inventory
 # target). The shipped tokenizer and agent are kept. Resumable: run it again after a kill.
-# Out: runs/s33/NAME.safetensors.
-#   [THREADS=N] benchmarks/session33/finetune.sh NAME STORE UPDATES [EXTRA ...]
+# Out: RUNS/NAME.safetensors (RUNS default runs/s33; session 32's finetune.sh calls this with runs/s32 and agentmix).
+#   [THREADS=N] [RUNS=DIR] benchmarks/session33/finetune.sh NAME STORE UPDATES [EXTRA ...]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NAME=$1 STORE=$2 UPDATES=$3
 shift 3
 BASE=checkpoints/crafter-cpu.safetensors
-OUT=runs/s33/$NAME
-mkdir -p runs/s33
+RUNS=${RUNS:-runs/s33}
+OUT=$RUNS/$NAME
+mkdir -p "$RUNS"
 uptime
 RESUME=()
 if [ -d "$OUT.wm.safetensors.run" ]; then RESUME=(--resume); fi

@@ -3,26 +3,24 @@
 Crafter draws its 16 inventory items below the 9x7-tile local view, in two rows of nine 7-px slots starting at
 pixel row 49: item i (`ITEMS` order, Crafter's own) always in slot i, its icon and its count 1..9, an empty slot
 where the count is 0. Night and sleep darken only the local view, so the inventory is drawn the same at every hour.
-`inventory_counts` gives each slot the count whose drawing (`slot_references`, made with Crafter's own renderer)
+Slots are the local view's tiles' size (`crafter_tiles.UNIT`). `inventory_counts` gives each slot the count whose drawing (`slot_references`, made with Crafter's own renderer)
 is nearest in squared error: exact on real frames (tested against the env's `info["inventory"]`). Labels for the
 world model's inventory target (`WorldModelConfig.inventory_target_weight`).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import torch
 from einops import rearrange
+
+from deltasim.envs.crafter_tiles import UNIT, crafter_textures
 
 ITEMS: tuple[str, ...] = ("health", "food", "drink", "energy", "sapling", "wood", "stone", "coal", "iron", "diamond",
                           "wood_pickaxe", "stone_pickaxe", "iron_pickaxe", "wood_sword", "stone_sword", "iron_sword")
 """Crafter's inventory items in drawing order (`crafter/data.yaml`); slot i shows item i."""
 MAX_COUNT = 9
 """Every item's largest count; a slot reads 0..MAX_COUNT."""
-UNIT = 7
-"""Pixels per slot (and per tile of the local view above)."""
 TOP = 7 * UNIT
 """First pixel row of the inventory: below the 7 rows of local-view tiles."""
 SLOTS_PER_ROW = 9
@@ -30,10 +28,9 @@ SLOTS_PER_ROW = 9
 
 def slot_references() -> torch.Tensor:
     """(16, 10, 3 * 7 * 7) float in [0, 1]: slot i as Crafter draws item i with count n = 0..9 (0: empty)."""
-    import crafter
     from crafter import engine
 
-    view = engine.ItemView(engine.Textures(Path(crafter.__file__).parent / "assets"), [SLOTS_PER_ROW, 2])
+    view = engine.ItemView(crafter_textures(), [SLOTS_PER_ROW, 2])
     refs = np.zeros((len(ITEMS), MAX_COUNT + 1, 3, UNIT, UNIT), np.float32)
     for i, item in enumerate(ITEMS):
         row, col = divmod(i, SLOTS_PER_ROW)

@@ -24,12 +24,17 @@ NEIGHBOURS: tuple[tuple[int, int], ...] = ((2, 3), (2, 4), (2, 5), (3, 3), (3, 5
 """(row, column) of the 8 tiles around the player's (3, 4)."""
 
 
-def material_textures() -> torch.Tensor:
-    """(M, 3, 7, 7) float in [0, 1]: each material's texture as Crafter draws it at 7 px."""
+def crafter_textures():
+    """Crafter's own texture set (`crafter.engine.Textures` of its assets), what its renderer draws with."""
     import crafter
     from crafter import engine
 
-    textures = engine.Textures(Path(crafter.__file__).parent / "assets")
+    return engine.Textures(Path(crafter.__file__).parent / "assets")
+
+
+def material_textures() -> torch.Tensor:
+    """(M, 3, 7, 7) float in [0, 1]: each material's texture as Crafter draws it at 7 px."""
+    textures = crafter_textures()
     # Crafter keeps textures (x, y, c); frames are (c, y, x).
     stack = np.stack([textures.get(m, (UNIT, UNIT))[..., :3].transpose(2, 1, 0) for m in MATERIALS]) / 255.0
     return torch.as_tensor(stack, dtype=torch.float32)

@@ -18,6 +18,7 @@ from einops import rearrange
 from torch import nn
 
 from deltasim.envs.crafter_inventory import ITEMS, MAX_COUNT, inventory_counts, slot_references
+from deltasim.models.tile_target import rare_class_weights
 
 CLASSES = MAX_COUNT + 1
 """Counts 0..9 per item."""
@@ -47,8 +48,7 @@ class InventoryTarget(nn.Module):
         target = self.targets(frames)  # (B, T, 16)
         item_valid = valid.unsqueeze(-1).expand_as(target)  # (B, T, 16)
         cell = target + CLASSES * torch.arange(len(ITEMS), device=target.device)  # (B, T, 16): item-count index
-        counts = torch.bincount(cell[item_valid > 0], minlength=len(ITEMS) * CLASSES).float()  # (16 * 10,)
-        weight = (counts + 1.0).rsqrt()[cell] * item_valid  # (B, T, 16)
+        weight = rare_class_weights(cell, item_valid, len(ITEMS) * CLASSES)  # (B, T, 16)
         logits = self(h_action).float()  # (B, T, 16, 10)
         ce = F.cross_entropy(rearrange(logits, "b t i c -> b c t i"), target, reduction="none")  # (B, T, 16)
         with torch.no_grad():

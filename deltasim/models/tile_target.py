@@ -24,6 +24,13 @@ from deltasim.envs.crafter_tiles import MATERIALS, NEIGHBOURS, material_textures
 from deltasim.models.fovea import box_pixels, check_box
 
 
+def rare_class_weights(labels: torch.Tensor, valid: torch.Tensor, num_classes: int) -> torch.Tensor:
+    """Per-label loss weights (count of its class among the valid labels + 1) ** -0.5, 0 where not valid:
+    labels (...) int64 in [0, num_classes), valid (...) float -> (...) float."""
+    counts = torch.bincount(labels[valid > 0], minlength=num_classes).float()  # (num_classes,)
+    return (counts + 1.0).rsqrt()[labels] * valid
+
+
 class TileTarget(nn.Module):
     """Action-position states (B, T, E) -> the pixels of `box` = (top, bottom, left, right) (B, T, P), or with
     `kind="materials"` logits of the 8 neighbouring tiles' materials (B, T, 8, M)."""
@@ -63,7 +70,6 @@ class TileTarget(nn.Module):
             return (error * valid).sum() / valid.sum().clamp(min=1.0)
         logits = self(h_action).float()  # (B, T, 8, M)
         tile_valid = valid.unsqueeze(-1).expand_as(target)  # (B, T, 8)
-        counts = torch.bincount(target[tile_valid > 0], minlength=len(MATERIALS)).float()  # (M,)
-        weight = (counts + 1.0).rsqrt()[target] * tile_valid  # (B, T, 8)
+        weight = rare_class_weights(target, tile_valid, len(MATERIALS))  # (B, T, 8)
         ce = F.cross_entropy(rearrange(logits, "b t n m -> b m t n"), target, reduction="none")  # (B, T, 8)
         return (ce * weight).sum() / weight.sum().clamp(min=1e-8)

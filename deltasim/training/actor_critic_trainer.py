@@ -45,8 +45,8 @@ class ActorCriticTrainer:
                 f"ActorCriticTrainer: need horizon >= 1, batch_size >= 1, burn_in >= 0; got {config.horizon}, "
                 f"{config.batch_size}, {config.burn_in}"
             )
-        max_blocks = getattr(getattr(getattr(world_model, "config", None), "transformer", None), "max_blocks", None)
-        if config.dream_burn_in < config.burn_in or (max_blocks and config.dream_burn_in + 1 > max_blocks):
+        max_blocks = world_model.config.transformer.max_blocks
+        if config.dream_burn_in < config.burn_in or config.dream_burn_in + 1 > max_blocks:
             raise ValueError(
                 f"ActorCriticTrainer: world_model_burn_in ({config.dream_burn_in}) must be at least burn_in "
                 f"({config.burn_in}) and leave the world model's context ({max_blocks} blocks) a block to imagine in"
