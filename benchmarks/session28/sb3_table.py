@@ -20,12 +20,14 @@ ROWS = {  # label -> result-file patterns, the first that exists per seed
     "shipped dream (sessions 25, 26)": ("sb3_frozen_dream_session25_" + RECIPE, "sb3_frozen_dream_session26_" + RECIPE),
     "target7m dream (shipped world model, target-factor decoder)": (
         "sb3_frozen_dream_session27_target7m_" + RECIPE, "sb3_frozen_dream_session28_target7m_" + RECIPE),
-    "wm_target7m dream (+ 600 world-model updates on its frames)": (  # = the session-28 shipped file (session 29)
+    "wm_target7m dream (+ 600 world-model updates on its frames; shipped in sessions 28-33)": (  # = the session-28 shipped file (session 29)
         "sb3_frozen_dream_session28_wm_target7m_" + RECIPE, "sb3_frozen_dream_session29_shipped28_" + RECIPE),
     "session 30's Dyna epoch-12 dream (its unlock head pays a made tool 0.14; session 31)": (
         "sb3_frozen_dream_session31_dyna30e12_" + RECIPE,),
-    "session 33's `crafts` dream (the shipped world model + 600 updates on the craft-rich store; not shipped)": (
-        "sb3_frozen_dream_session33_crafts_" + RECIPE,),
+    "session 33's `crafts` dream (session 28's world model + 600 updates on the craft-rich store; shipped since "
+    "session 34)": ("sb3_frozen_dream_session33_crafts_" + RECIPE,),
+    "session 34's `crafts1200` dream (`crafts` + 600 more updates on the same store; not shipped)": (
+        "sb3_frozen_dream_session34_crafts1200_" + RECIPE,),
     "real game, same PPO settings, 90k real steps (session 26)": ("ppo_real_session26_ent0.01_n128_b256_seed{}_90000.json",),
 }
 SEEDS = range(8)

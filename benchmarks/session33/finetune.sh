@@ -4,12 +4,14 @@
 # frames), as session 32's finetune.sh but for the store, plus EXTRA train_world_model.py flags (a tile or inventory
 # target). The shipped tokenizer and agent are kept. Resumable: run it again after a kill.
 # Out: RUNS/NAME.safetensors (RUNS default runs/s33; session 32's finetune.sh calls this with runs/s32 and agentmix).
-#   [THREADS=N] [RUNS=DIR] benchmarks/session33/finetune.sh NAME STORE UPDATES [EXTRA ...]
+# BASE (default the shipped file) is the warm start; sessions 32 and 33 ran on session 28's, shipped until session 33
+# (`git show 81acd33:checkpoints/crafter-cpu.safetensors > FILE`; session 34 shipped `crafts` in its place).
+#   [THREADS=N] [RUNS=DIR] [BASE=FILE] benchmarks/session33/finetune.sh NAME STORE UPDATES [EXTRA ...]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 NAME=$1 STORE=$2 UPDATES=$3
 shift 3
-BASE=checkpoints/crafter-cpu.safetensors
+BASE=${BASE:-checkpoints/crafter-cpu.safetensors}
 RUNS=${RUNS:-runs/s33}
 OUT=$RUNS/$NAME
 mkdir -p "$RUNS"
