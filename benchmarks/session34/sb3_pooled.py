@@ -4,8 +4,9 @@
 
 Every seed of session 25's recipe (horizon 15, entropy 0.01, 128 x 8 steps per update, batch 256, 90 000 imagined
 steps) is scored on the same 96 real worlds of eval seed 1234. Two intervals answer two questions:
-- `ci95_over_worlds`: these trained policies' score, their episodes pooled (every seed's episode in a world carries
-  that world's weight, `score_interval(groups=...)`, Beta-posterior rates): how sure the 96 worlds make the figure;
+- `ci95_bayes_over_worlds` (and the bootstrap's beside it): these trained policies' score, their episodes pooled
+  (session 32's `pooled_over_worlds`: every seed's episode in a world carries that world's weight): how sure the 96
+  worlds make the figure;
 - `ci95_over_seeds`: a t interval over the per-seed scores: where the score of a new training seed may fall.
 Needs the result files' per-episode records (written since session 33).
 """
@@ -14,11 +15,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from deltasim.eval.crafter_score import score_interval, summarize
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "session32"))
+from rescore_intervals import pooled_over_worlds  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 RECIPE = "h15_ent0.01_n128_b256_seed{}_90000.json"
@@ -33,15 +36,10 @@ def pooled(files: list[Path], rounds: int = 4000) -> dict:
     missing = [f.name for f, r in zip(files, runs, strict=True) if not r.get("per_episode")]
     if missing:
         raise SystemExit(f"no per-episode records in {missing}: they cannot be pooled")
-    episodes = [ep for r in runs for ep in r["per_episode"]]
-    achievements = [dict.fromkeys(ep["unlocked"], 1) for ep in episodes]
-    groups = [hash(tuple(ep["world"])) for ep in episodes]
-    score = summarize([0.0] * len(episodes), [1] * len(episodes), achievements).crafter_score_percent
     seeds = np.array([r["crafter_score"] for r in runs])
     half = T975[len(seeds) - 1] * seeds.std(ddof=1) / np.sqrt(len(seeds)) if len(seeds) > 1 else np.nan
-    return {"files": [f.name for f in files], "episodes": len(episodes), "worlds": len(set(groups)),
-            "crafter_score_pooled": round(score, 3),
-            "ci95_over_worlds": [round(x, 3) for x in score_interval(achievements, rounds, groups=groups)],
+    return {"files": [f.name for f in files], "episodes": sum(len(r["per_episode"]) for r in runs),
+            **pooled_over_worlds([r["per_episode"] for r in runs], rounds),
             "seed_scores": [round(float(s), 3) for s in seeds], "seed_mean": round(float(seeds.mean()), 3),
             "ci95_over_seeds": [round(float(seeds.mean() - half), 3), round(float(seeds.mean() + half), 3)]}
 
