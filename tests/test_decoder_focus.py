@@ -81,3 +81,19 @@ def test_freeze_encoder_needs_a_loaded_tokenizer(tmp_path) -> None:
         WorldModelStageConfig(data=tmp_path, tokenizer_focus_weight=0.0)
     with pytest.raises(ValueError, match="tokenizer-lr"):
         WorldModelStageConfig(data=tmp_path, tokenizer_lr=-1.0)
+
+
+def test_the_tokenizer_batch_shape_and_open_loop_share_reach_the_config(tmp_path) -> None:
+    from deltasim.training.world_model_stage_config import WorldModelStageConfig, resolve_model_config
+
+    stage = WorldModelStageConfig(data=tmp_path, preset="cpu", tokenizer_seq_len=16, tokenizer_batch_size=4,
+                                  tokenizer_open_loop_fraction=1.0)
+    config = resolve_model_config(stage, "crafter", torch.device("cpu"))
+    assert (config.tokenizer_optim.seq_len, config.tokenizer_optim.batch_size) == (16, 4)
+    assert config.tokenizer.open_loop_fraction == 1.0
+    default = resolve_model_config(WorldModelStageConfig(data=tmp_path, preset="cpu"), "crafter", torch.device("cpu"))
+    assert (default.tokenizer_optim.seq_len, default.tokenizer.open_loop_fraction) == (5, 0.5)
+    for bad, match in (({"tokenizer_seq_len": 1}, "tokenizer-seq-len"), ({"tokenizer_batch_size": 0}, "batch-size"),
+                       ({"tokenizer_open_loop_fraction": 1.5}, "open-loop-fraction")):
+        with pytest.raises(ValueError, match=match):
+            WorldModelStageConfig(data=tmp_path, **bad)

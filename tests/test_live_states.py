@@ -112,3 +112,22 @@ def test_the_dream_replay_pays_nothing_after_its_own_end(agent_ckpt, snaps) -> N
         assert not rewards[k, end + 1:].any() and not unlocks[k, end + 1:].any()
     full = replay_in_dream(agent_ckpt, snaps, actions, seed=5, batch=5, context=agent_ckpt.config.actor_critic.burn_in)
     assert all(np.array_equal(a, b) for a, b in zip(full, (rewards, ends, unlocks), strict=True))
+
+
+def test_the_step_hooks_see_every_step_and_its_frame(agent_ckpt, snaps) -> None:
+    seen: dict[tuple[int, int], np.ndarray] = {}
+    ref = reference_futures(agent_ckpt, snaps, horizon=6, seed=3, on_step=lambda k, t, env, o: seen.update({(k, t): o}))
+    assert len(seen) == len(snaps) * 6  # nobody dies within 30 steps of a fresh world
+    for o in seen.values():
+        assert o.shape == (64, 64, 3) and o.dtype == np.uint8
+    # the game replayed with the same draws shows the same frames as the reference for (almost) every state
+    game: dict[tuple[int, int], np.ndarray] = {}
+    replay_in_game(snaps, ref["actions"], None, on_step=lambda k, t, env, o: game.update({(k, t): env._obs.copy()}))
+    assert sum(all(np.array_equal(game[k, t], seen[k, t]) for t in range(6)) for k in range(len(snaps))) >= len(snaps) - 1
+    dreamt = np.zeros((len(snaps), 6, 64, 64, 3), np.uint8)
+
+    def keep(rows, t, obs):
+        dreamt[rows, t] = obs
+
+    replay_in_dream(agent_ckpt, snaps, ref["actions"], seed=5, batch=5, on_step=keep)
+    assert dreamt.reshape(len(snaps), 6, -1).std(-1).min() > 0  # every step of every dream was written

@@ -127,6 +127,12 @@ class TokenizerConfig:
     the frame (the weight map is scaled to mean 1, so the loss keeps its size); 1 is the paper's uniform loss.
     In Crafter the box is the player and the tiles it can face, what `do` acts on: a tree or water there decides
     an unlock, yet it is 11% of the pixels."""
+    zombie_weight: float = 1.0
+    """Beyond the paper, Crafter only: weight of the L1 and L2 reconstruction error on the tiles of the target frame
+    where a zombie is drawn (`crafter_creatures.zombie_tiles`), on top of `focus_weight`, the batch's weight map
+    scaled to mean 1. Session 35: with true tokens, decoding from its own previous frames, the shipped decoder kept
+    a zombie next to the player in 23% of the frames 6-15 steps on (in 85% from the real previous frame): most
+    of the zombie strikes the dream misses are zombies its decoder lost. 1: off."""
     focus_box: tuple[int, int, int, int] = (14, 35, 21, 42)
     """(top, bottom, left, right) pixel bounds of the focus region; default Crafter's 3x3 tiles (7 px each)
     around the player, drawn at tile (4, 3) of the 9x7 local view."""

@@ -110,11 +110,16 @@ class AgentActor:
         return self.policy(obs)
 
 
-def reference_futures(ckpt: Checkpoint, snaps: list[Snapshot], horizon: int, seed: int) -> dict[str, np.ndarray]:
+StepHook = Callable[[int, int, CrafterEnv, np.ndarray], None]
+"""Called after a real step as hook(row, step, env, obs): the copy's env and its new observation."""
+
+
+def reference_futures(ckpt: Checkpoint, snaps: list[Snapshot], horizon: int, seed: int,
+                      on_step: StepHook | None = None) -> dict[str, np.ndarray]:
     """The agent's own `horizon` steps from a copy of every state: `actions`, `rewards`, `terminated` (S, H),
     `valid` (S, H): the step starts on a real frame (alive, or the step right after the end, as in
     `rollout_fidelity`), and `unlocks` (S, H, A): the achievements each step unlocked. Actions after the end
-    are noop (0)."""
+    are noop (0). `on_step`: see `StepHook`."""
     envs = [copy.deepcopy(s.env) for s in snaps]
     actor = AgentActor(ckpt, snaps, seed)
     n = len(snaps)
@@ -132,16 +137,18 @@ def reference_futures(ckpt: Checkpoint, snaps: list[Snapshot], horizon: int, see
             out["actions"][k, t], out["rewards"][k, t], out["terminated"][k, t] = actions[k], r, terminated
             out["unlocks"][k, t] = (info["achievements_vector"] > 0) & ~unlocked[k]
             obs[k], unlocked[k] = o, info["achievements_vector"] > 0
+            if on_step is not None:
+                on_step(k, t, envs[k], o)
             if terminated or truncated:
                 alive[k], ended_at[k] = False, t
     return out
 
 
-def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
-                   reseed: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def replay_in_game(snaps: list[Snapshot], actions: np.ndarray, reseed: int | None,
+                   on_step: StepHook | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S, H) rewards and terminated and (S, H, A) unlocks of `actions` (S, H) replayed in fresh copies of the
     states, up to each copy's end; `reseed`: reseed copy k's world generator with reseed + k (None: keep the
-    copied generator, a check of the replay)."""
+    copied generator, a check of the replay). `on_step`: see `StepHook`."""
     n, horizon = actions.shape
     rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
     unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
@@ -151,8 +158,10 @@ def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
             env.crafter_env._world.random.seed(reseed + k)  # one generator, shared by the world and its objects
         unlocked = snap.unlocked[-1].copy()
         for t in range(horizon):
-            _, r, terminated, truncated, info = env.step(int(actions[k, t]))
+            o, r, terminated, truncated, info = env.step(int(actions[k, t]))
             rewards[k, t], ends[k, t] = r, terminated
+            if on_step is not None:
+                on_step(k, t, env, o)
             unlocks[k, t] = (info["achievements_vector"] > 0) & ~unlocked
             unlocked |= unlocks[k, t]
             if terminated or truncated:
@@ -161,11 +170,14 @@ def replay_in_game(snaps: list[Snapshot], actions: np.ndarray,
 
 
 def replay_in_dream(ckpt: Checkpoint, snaps: list[Snapshot], actions: np.ndarray, seed: int, batch: int = 256,
-                    temperature: float = 1.0, context: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    temperature: float = 1.0, context: int | None = None,
+                    on_step: Callable[[slice, int, np.ndarray], None] | None = None,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(S, H) imagined rewards and terminated and (S, H, A) imagined unlocks of `actions` in the dream from the
     states' real contexts (`context`: only their last `context` transitions; None: all), `batch` dreams per
     vector env (`temperature`: of the dream's Δ-token sampling, 0 = the most likely tokens). Nothing is paid, ended or unlocked after a dream's own first end; a dream
-    without achievement memory unlocks nothing."""
+    without achievement memory unlocks nothing. `on_step(rows, step, obs)`: called after each dream step with the
+    rows of the batch and their (N, 64, 64, 3) imagined observations."""
     n, horizon = actions.shape
     rewards, ends = np.zeros((n, horizon), np.float32), np.zeros((n, horizon), bool)
     unlocks = np.zeros((n, horizon, len(ACHIEVEMENTS)), bool)
@@ -176,7 +188,9 @@ def replay_in_dream(ckpt: Checkpoint, snaps: list[Snapshot], actions: np.ndarray
         env.reset(seed=seed + lo, options={"starts": snapshot_contexts(part, context)})
         alive = np.ones(len(part), bool)
         for t in range(horizon):
-            _, r, terminated, _, _ = env.step(actions[rows, t])
+            obs, r, terminated, _, _ = env.step(actions[rows, t])
+            if on_step is not None:
+                on_step(rows, t, np.asarray(obs))
             rewards[rows, t] = np.asarray(r) * alive
             ends[rows, t] = np.asarray(terminated) & alive
             new = env.dream.last_unlocks.cpu().numpy()  # (N, A); (N, 0) for a dream without achievement memory

@@ -3,7 +3,9 @@
 The paper's loss is a uniform mean over pixels: L1 + L2 + a worst-pixel term. With `TokenizerConfig.focus_weight`
 w != 1 the L1 and L2 terms weight the pixels of `focus_box` w times the others, the weight map scaled to mean 1
 so the loss keeps its size. In Crafter the default box is the player and the tiles it can face: whether a tree
-or water lies there decides an unlock, and it is 11% of the frame. Reported errors stay unweighted.
+or water lies there decides an unlock, and it is 11% of the frame. With `TokenizerConfig.zombie_weight` w != 1
+(Crafter) the tiles of the target frame where a zombie is drawn weigh w times more (`crafter_creatures.zombie_tiles`),
+the whole batch's map again scaled to mean 1. Reported errors stay unweighted.
 """
 
 from __future__ import annotations
@@ -39,6 +41,18 @@ class ReconstructionTerms:
     l2_loss: Tensor
 
 
+def zombie_map(target: Tensor, weight: float) -> Tensor:
+    """(M, 1, 64, 64) per-pixel weights: `weight` on the 7 px tiles of target (M, 3, 64, 64) where a zombie is drawn
+    (Crafter's local view), 1 elsewhere (not normalised)."""
+    from deltasim.envs.crafter_creatures import UNIT, zombie_tiles  # noqa: PLC0415  (Crafter's textures, on use)
+
+    tiles = zombie_tiles(target.detach().float()).float()  # (M, 7, 9)
+    pixels = 1 + (weight - 1) * tiles.repeat_interleave(UNIT, dim=1).repeat_interleave(UNIT, dim=2)  # (M, 49, 63)
+    out = torch.ones(target.shape[0], 1, *target.shape[-2:], device=target.device)
+    out[:, 0, : pixels.shape[1], : pixels.shape[2]] = pixels
+    return out
+
+
 def reconstruction_terms(target: Tensor, recon: Tensor, config: TokenizerConfig) -> ReconstructionTerms:
     """Terms for target, recon (M, 3, 64, 64) (recon may be low precision; computed in fp32)."""
     delta = target - recon.float()  # (M, 3, 64, 64)
@@ -46,6 +60,10 @@ def reconstruction_terms(target: Tensor, recon: Tensor, config: TokenizerConfig)
     l1_error, mse = delta.abs().mean(), sq.mean()
     worst = sq.flatten(1).max(dim=1).values.mean()
     weights = focus_map(config, delta.device, delta.shape[-1])
+    if config.zombie_weight != 1.0:
+        zombies = zombie_map(target, config.zombie_weight)
+        weights = zombies * (1.0 if weights is None else weights)
+        weights = weights / weights.mean()
     if weights is None:
         return ReconstructionTerms(l1_error, mse, worst, l1_error, mse)
     return ReconstructionTerms(l1_error, mse, worst, (delta.abs() * weights).mean(), (sq * weights).mean())

@@ -49,6 +49,17 @@ class WorldModelStageConfig:
     tokenizer_lr: float | None = None
     """Peak learning rate of the tokenizer updates (default: the preset's; a fine-tune of a trained tokenizer may
     want less)."""
+    tokenizer_zombie_weight: float | None = None
+    """Beyond the paper, Crafter: weight of the tokenizer's reconstruction error on tiles where a zombie is drawn
+    (`TokenizerConfig.zombie_weight`; default: the preset's, 1)."""
+    tokenizer_seq_len: int | None = None
+    """Frames per segment of the tokenizer's batches (default: the preset's; `cpu`: 5). With
+    --tokenizer-open-loop-fraction the decoder is chained over that many - 1 transitions of its own frames."""
+    tokenizer_batch_size: int | None = None
+    """Segments per tokenizer batch (default: the preset's; `cpu`: 12)."""
+    tokenizer_open_loop_fraction: float | None = None
+    """Share of each tokenizer batch's segments decoded open loop, each transition from the previous decoded
+    frame (`TokenizerConfig.open_loop_fraction`; default: the preset's, `cpu` 0.5)."""
     freeze_encoder: bool = False
     """Tokenizer updates change only its decoder side (`TokenizerConfig.frozen_encoder`): with `--init-from` a
     checkpoint, every transition keeps its tokens, so the checkpoint's world model stays valid."""
@@ -146,6 +157,13 @@ class WorldModelStageConfig:
             raise ValueError(f"--context-blocks must be >= 2, got {self.context_blocks}")
         if self.tokenizer_scroll_skip is not None and self.tokenizer_scroll_skip < 0:
             raise ValueError(f"--tokenizer-scroll-skip must be >= 0, got {self.tokenizer_scroll_skip}")
+        for name, low in (("tokenizer_seq_len", 2), ("tokenizer_batch_size", 1)):
+            if getattr(self, name) is not None and getattr(self, name) < low:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(self, name)}")
+        if self.tokenizer_open_loop_fraction is not None and not 0.0 <= self.tokenizer_open_loop_fraction <= 1.0:
+            raise ValueError(f"--tokenizer-open-loop-fraction must be in [0, 1], got {self.tokenizer_open_loop_fraction}")
+        if self.tokenizer_zombie_weight is not None and not self.tokenizer_zombie_weight > 0:
+            raise ValueError(f"--tokenizer-zombie-weight must be > 0, got {self.tokenizer_zombie_weight}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
             raise ValueError(f"--tokenizer-focus-weight must be > 0, got {self.tokenizer_focus_weight}")
         if self.freeze_encoder and (self.init_from is None or "tokenizer" not in self.init_components):
@@ -196,6 +214,16 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.tokenizer.scroll_target_gate = True
     if stage.tokenizer_lr is not None:
         config.tokenizer_optim.lr = stage.tokenizer_lr
+    if stage.tokenizer_zombie_weight is not None:
+        if env_id != "crafter" and stage.tokenizer_zombie_weight != 1.0:
+            raise ValueError(f"--tokenizer-zombie-weight reads Crafter's zombies, this store is {env_id!r}")
+        config.tokenizer.zombie_weight = stage.tokenizer_zombie_weight
+    if stage.tokenizer_seq_len is not None:
+        config.tokenizer_optim.seq_len = stage.tokenizer_seq_len
+    if stage.tokenizer_batch_size is not None:
+        config.tokenizer_optim.batch_size = stage.tokenizer_batch_size
+    if stage.tokenizer_open_loop_fraction is not None:
+        config.tokenizer.open_loop_fraction = stage.tokenizer_open_loop_fraction
     if stage.event_fraction is not None:
         config.sampler.event_fraction = stage.event_fraction
     if stage.achievement_memory:
