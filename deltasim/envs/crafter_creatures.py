@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from einops import rearrange
 
-from deltasim.envs.crafter_tiles import MATERIALS, UNIT, crafter_textures
+from deltasim.envs.crafter_tiles import MATERIALS, UNIT, crafter_textures, nearest_template, view_tiles
 
 ORTHOGONAL: tuple[tuple[int, int], ...] = ((2, 4), (3, 3), (3, 5), (4, 4))
 """(row, column) of the 4 tiles a zombie strikes from, around the player's (3, 4): up, left, right, down."""
@@ -55,17 +55,11 @@ def creature_templates() -> tuple[torch.Tensor, list[str]]:
 
 def zombie_tiles(frames: torch.Tensor) -> torch.Tensor:
     """frames (..., 3, 64, 64) float in [0, 1] -> (..., 7, 9) bool: a zombie is drawn on that tile of Crafter's
-    9 x 7 local view (the player's own tile: False), by the nearest of `creature_templates` after each template's best brightness factor
-    (clipped to [0.3, 1.5])."""
+    9 x 7 local view (the player's own tile: False), by `crafter_tiles.nearest_template` among
+    `creature_templates`."""
     templates, names = creature_templates()
-    grid = rearrange(frames[..., : 7 * UNIT, : 9 * UNIT], "... c (r u) (k v) -> ... r k (c u v)", u=UNIT, v=UNIT)
-    flat = templates.reshape(len(templates), -1).to(grid)  # (K, 147)
-    dots = grid @ flat.T  # (..., 7, 9, K)
-    norms = (flat ** 2).sum(-1)
-    scale = (dots / norms).clamp(0.3, 1.5)
-    error = (grid ** 2).sum(-1, keepdim=True) - 2 * scale * dots + scale ** 2 * norms
     zombie = torch.tensor([name.startswith("zombie@") for name in names], device=frames.device)
-    out = zombie[error.argmin(-1)]
+    out = zombie[nearest_template(view_tiles(frames), templates)]  # (..., 7, 9)
     out[..., PLAYER_TILE[0], PLAYER_TILE[1]] = False
     return out
 

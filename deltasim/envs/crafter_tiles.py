@@ -40,16 +40,24 @@ def material_textures() -> torch.Tensor:
     return torch.as_tensor(stack, dtype=torch.float32)
 
 
-def tile_materials(frames: torch.Tensor, textures: torch.Tensor) -> torch.Tensor:
-    """frames (..., 3, 64, 64) float in [0, 1], textures (M, 3, 7, 7) -> (..., 8) int64 index into MATERIALS of the
-    player's 8 neighbouring tiles (`NEIGHBOURS` order): the texture that, scaled by its best brightness factor
-    (clipped to [0.3, 1.5]), is nearest in squared error."""
-    rows, cols = zip(*NEIGHBOURS, strict=True)
-    grid = rearrange(frames[..., : 7 * UNIT, : 9 * UNIT], "... c (r u) (k v) -> ... r k (c u v)", u=UNIT, v=UNIT)
-    tiles = grid[..., list(rows), list(cols), :]  # (..., 8, 147)
-    flat = textures.reshape(len(textures), -1).to(tiles)  # (M, 147)
-    dots = tiles @ flat.T  # (..., 8, M)
-    norms = (flat ** 2).sum(-1)  # (M,)
+def view_tiles(frames: torch.Tensor) -> torch.Tensor:
+    """frames (..., 3, 64, 64) -> (..., 7, 9, 147): the local view's 9 x 7 tiles, each flattened (c, y, x)."""
+    return rearrange(frames[..., : 7 * UNIT, : 9 * UNIT], "... c (r u) (k v) -> ... r k (c u v)", u=UNIT, v=UNIT)
+
+
+def nearest_template(tiles: torch.Tensor, templates: torch.Tensor) -> torch.Tensor:
+    """tiles (..., 147), templates (K, 3, 7, 7) -> (...) int64: the template that, scaled by its best brightness
+    factor (clipped to [0.3, 1.5]), is nearest in squared error (night only darkens a texture)."""
+    flat = templates.reshape(len(templates), -1).to(tiles)  # (K, 147)
+    dots = tiles @ flat.T  # (..., K)
+    norms = (flat ** 2).sum(-1)  # (K,)
     scale = (dots / norms).clamp(0.3, 1.5)
     error = (tiles ** 2).sum(-1, keepdim=True) - 2 * scale * dots + scale ** 2 * norms
     return error.argmin(-1)
+
+
+def tile_materials(frames: torch.Tensor, textures: torch.Tensor) -> torch.Tensor:
+    """frames (..., 3, 64, 64) float in [0, 1], textures (M, 3, 7, 7) -> (..., 8) int64 index into MATERIALS of the
+    player's 8 neighbouring tiles (`NEIGHBOURS` order), by `nearest_template`."""
+    rows, cols = zip(*NEIGHBOURS, strict=True)
+    return nearest_template(view_tiles(frames)[..., list(rows), list(cols), :], textures)  # (..., 8)
