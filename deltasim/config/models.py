@@ -251,4 +251,10 @@ class WorldModelConfig:
     per frame, the first time its episode is sampled."""
     decoded_frames_chain: int = 16
     """Those decodings restart from the real frame every this many frames."""
+    reward_position: Literal["action", "outcome"] = "action"
+    """Where the reward and unlock heads read the sequence. `action` (the paper): the action token's state, before
+    the transition's Delta-tokens are drawn, so an imagined step's pay and its next frame are drawn independently.
+    `outcome` (beyond the paper): the state at the transition's last Delta-token z^K, which has seen all K of them,
+    so the dream pays what the frame it draws shows (a wood count that rises is paid, a health count that falls
+    costs); trained only on steps whose next frame is in the segment. The termination head stays at the action."""
 

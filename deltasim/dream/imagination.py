@@ -2,7 +2,8 @@
 
 Each row is its own episode with its own KV-cache length (`RowKVCache`), so one row can start over or
 slide its context window without touching the others and without a Python loop over rows. Per imagined
-step, for all rows at once (K transformer calls, as in the reference):
+step, for all rows at once (K transformer calls, as in the reference; K + 1 with `reward_position="outcome"`,
+whose pay is read at z^K by `WorldModel.peek_outcome` after the tokens are drawn):
 
     [z^K_t, I_t, a_t] -> reward, termination, z^1 logits;  z^1..z^{K-1} -> z^2..z^K logits
     decoder(x_t, a_t, z) -> x_{t+1};  I-CNN(x_{t+1}) -> I_{t+1}     (z^K_{t+1}, I_{t+1} wait for a_{t+1})
@@ -173,6 +174,16 @@ class BatchedImagination:
         self._prime_rows(full, iembs, actions, tokens, self.history.last_unlocked(full, self.window_keep))
         self.reprimes += len(full)
 
+    def _pay(self, logits_rewards: torch.Tensor, logits_unlocks: torch.Tensor | None, draws: torch.Tensor | None,
+             generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """An imagined step's rewards (N,) (the reward head's value plus 1 per unlock) and unlocks (N, A) | None."""
+        wm = self.world_model
+        rewards = wm.imagined_rewards(logits_rewards, generator)  # (N,); a sign head samples
+        if draws is None:
+            return rewards, None
+        unlocks = wm.imagined_unlocks(logits_unlocks, self.unlocked, draws=draws)  # (N, A)
+        return rewards + unlocks.sum(-1).to(rewards.dtype), unlocks
+
     @torch.no_grad()
     def step(self, actions: torch.Tensor, generator: torch.Generator,
              random_tokens: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
@@ -188,13 +199,13 @@ class BatchedImagination:
                              frame_embeddings=self.iembs if self.use_i else None,
                              unlocked=self.unlocked if memory else None)  # feeds [z^K, I, a]
         self.last_action_hidden = out.hidden  # (N, E), kept for diagnostics and tests
-        rewards = wm.imagined_rewards(out.logits_rewards, generator)  # (N,)
         unlocked_before = self.unlocked
-        if memory:
-            self.last_unlocks = wm.imagined_unlocks(out.logits_unlocks, self.unlocked, generator)  # (N, A)
-            rewards = rewards + self.last_unlocks.sum(-1).to(rewards.dtype)
-            self.unlocked = self.unlocked | self.last_unlocks
-            self.paid_unlocks += self.last_unlocks.sum(0)
+        outcome = wm.config.reward_position == "outcome"
+        draws = None
+        if memory:  # drawn here in both modes, so both draw the same random numbers in the same order
+            draws = torch.rand(self.unlocked.shape, generator=generator, device=self.unlocked.device)  # (N, A)
+        if not outcome:
+            rewards, unlocks = self._pay(out.logits_rewards, out.logits_unlocks, draws, generator)
         self.imagined_steps += self.num_rows
         terminated = wm.imagined_terminations(out.logits_ends, generator)  # (N,)
         sample = sample_categorical
@@ -205,6 +216,13 @@ class BatchedImagination:
         for _ in range(wm.num_tokens - 1):
             tokens.append(sample(wm.step_token(self.cache, tokens[-1]), generator, self.temperature))
         tokens = torch.stack(tokens, dim=1)  # (N, K)
+        if outcome:  # the pay is read after z^K: it sees what the next frame will show
+            peek = wm.peek_outcome(self.cache, tokens[:, -1])
+            rewards, unlocks = self._pay(peek.logits_rewards, peek.logits_unlocks, draws, generator)
+        if memory:
+            self.last_unlocks = unlocks  # (N, A)
+            self.unlocked = self.unlocked | unlocks
+            self.paid_unlocks += unlocks.sum(0)
         next_frames = in_row_chunks(lambda x, a, z: self.tokenizer.decode_ids(x, a, z, clamp=True),
                                     self.cnn_chunk, self.frames, actions, tokens)  # (N, 3, 64, 64)
         self.history.append(self.iembs, actions, tokens, unlocked_before)

@@ -105,6 +105,10 @@ class KVCache:
             raise ValueError(f"KVCache.truncate: length must be in [0, {self.length}], got {length}")
         self.length = length
 
+    def rewind(self, num: int) -> None:
+        """Forget the last `num` tokens of every row (they are overwritten by the next write)."""
+        self.truncate(self.length - num)
+
     def check_fits(self, batch_size: int, num_new: int) -> None:
         """Raise a clear error if `num_new` tokens of a batch of `batch_size` cannot be appended."""
         if batch_size != self.batch_size:
@@ -165,6 +169,14 @@ class RowKVCache(KVCache):
     def truncate(self, length: int) -> None:
         """Not meaningful with per-row lengths."""
         raise NotImplementedError("RowKVCache rows are re-primed with load_rows, not truncated")
+
+    def rewind(self, num: int) -> None:
+        """Forget the last `num` tokens of every row (a peek at one token, then back)."""
+        if not 0 <= num <= int(self.host_lengths.min()):
+            raise ValueError(f"RowKVCache.rewind: num must be in [0, {int(self.host_lengths.min())}], got {num}")
+        self.host_lengths -= num
+        self.lengths -= num
+        self._sync_length()
 
     def positions(self, num_new: int) -> torch.Tensor:
         """Positions of `num_new` tokens appended to every row: (B, T)."""

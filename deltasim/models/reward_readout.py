@@ -121,10 +121,11 @@ def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
 
 
 def imagined_unlocks(config: WorldModelConfig, logits: torch.Tensor, unlocked: torch.Tensor,
-                     generator: torch.Generator | None = None) -> torch.Tensor:
+                     generator: torch.Generator | None = None, draws: torch.Tensor | None = None) -> torch.Tensor:
     """Unlocks of imagined steps (achievement memory): each achievement not in `unlocked` (..., A) bool is
     unlocked with probability sigmoid(calibrated logit) (..., A); one already unlocked never is. -> (..., A)
-    bool."""
+    bool. `draws`: the uniforms (..., A) to compare with, drawn earlier (else drawn here from `generator`)."""
     p = torch.sigmoid(calibrated_unlock_logits(config, logits))
-    draws = torch.rand(p.shape, generator=generator, device=p.device)
+    if draws is None:
+        draws = torch.rand(p.shape, generator=generator, device=p.device)
     return (draws < p) & ~unlocked

@@ -11,6 +11,8 @@ first K-1 Δ-tokens of a block and predicts z^1..z^K (next-token prediction insi
 reward head (two-hot over symlog, or 3 sign classes) and the termination head (2 classes) read the
 action position. With achievement memory (`num_achievements` > 0) the action token also carries an embedding
 of the achievements unlocked so far, and an unlock head (one logit per achievement) reads the action position.
+With `reward_position="outcome"` (beyond the paper) the reward and unlock heads read the state at z^K instead, the
+last Δ-token of the block: the pay of a step is read after its next frame is drawn (`peek_outcome`).
 Training-only heads on the same state (tiles, inventory; beyond the paper) come from `state_targets.py`.
 
 Training losses and their masks live in `world_model_loss.py` (padding made canonical at the input by
@@ -98,6 +100,10 @@ class WorldModel(nn.Module):
         self.head_tokens = make_head(e, config.vocab_size)
         self.head_rewards = make_head(e, reward_readout.reward_head_size(config))
         self.head_ends = make_head(e, 2)
+        if config.reward_position not in ("action", "outcome"):
+            raise ValueError(f"WorldModelConfig.reward_position must be 'action' or 'outcome', got "
+                             f"{config.reward_position!r}")
+        self.reward_offset = self.action_offset if config.reward_position == "action" else self.tokens_per_block - 1
         if config.num_achievements < 0:
             raise ValueError(f"WorldModelConfig.num_achievements must be >= 0, got {config.num_achievements}")
         self.num_achievements = config.num_achievements
@@ -223,12 +229,13 @@ class WorldModel(nn.Module):
         h = rearrange(hidden, "b (t n) e -> b t n e", n=self.tokens_per_block)
         off, k = self.action_offset, self.num_tokens
         h_action = h[:, :, off]  # (B, T, E)
+        h_reward = h[:, :, self.reward_offset]  # (B, T, E): the action, or z^K with reward_position="outcome"
         return WorldModelOutput(
             hidden=hidden,
             logits_tokens=self.head_tokens(h[:, :, off : off + k]),  # positions a, z^1..z^{K-1}
-            logits_rewards=self.head_rewards(h_action),
+            logits_rewards=self.head_rewards(h_reward),
             logits_ends=self.head_ends(h_action),
-            logits_unlocks=self.unlock_logits(h_action),
+            logits_unlocks=self.unlock_logits(h_reward),
         )
 
     def compute_loss(
@@ -265,9 +272,10 @@ class WorldModel(nn.Module):
         return reward_readout.imagined_terminations(self.config, logits, generator)
 
     def imagined_unlocks(self, logits: torch.Tensor, unlocked: torch.Tensor,
-                         generator: torch.Generator | None = None) -> torch.Tensor:
-        """Achievements an imagined step unlocks, sampled among those not in `unlocked`: (..., A) -> (...,A) bool."""
-        return reward_readout.imagined_unlocks(self.config, logits, unlocked, generator)
+                         generator: torch.Generator | None = None, draws: torch.Tensor | None = None) -> torch.Tensor:
+        """Achievements an imagined step unlocks, sampled among those not in `unlocked` (or compared with the
+        uniforms `draws`): (..., A) -> (..., A) bool."""
+        return reward_readout.imagined_unlocks(self.config, logits, unlocked, generator, draws)
 
     # ----------------------------------------------------------------- incremental decoding
     def new_cache(
@@ -311,6 +319,12 @@ class WorldModel(nn.Module):
         """Feed [z^K?, I-token?, a] (B,) and read the action position's heads; see
         `world_model_decoding.step_action` (same arguments)."""
         return decoding.step_action(self, cache, actions, frames, last_tokens, frame_embeddings, unlocked)
+
+    @torch.no_grad()
+    def peek_outcome(self, cache: KVCache, last_tokens: torch.Tensor) -> decoding.OutcomeOutput:
+        """Feed z^K (B,), read the reward and unlock heads at it, and rewind the cache (reward_position="outcome");
+        see `world_model_decoding.peek_outcome`."""
+        return decoding.peek_outcome(self, cache, last_tokens)
 
     @torch.no_grad()
     def step_token(self, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:

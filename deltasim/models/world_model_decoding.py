@@ -5,6 +5,8 @@ With a cache from `WorldModel.new_cache` (or `new_row_cache`):
      [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass (n * tokens_per_block + 1 tokens).
   2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
   3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
+     With `reward_position="outcome"`, `peek_outcome(cache, z^K)` then gives the step's reward and unlock logits
+     and leaves the cache as it was.
   4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
      [z^K, I_{n+1}, a_{n+1}] in one call, so an imagined step costs K transformer calls
      (`prime(..., open_block=True)` leaves a primed cache in that same state).
@@ -37,6 +39,15 @@ class ActionStepOutput:
     logits_rewards: torch.Tensor  # (B, reward_bins)
     logits_ends: torch.Tensor  # (B, 2)
     logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
+    logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory, else None
+
+
+@dataclass
+class OutcomeOutput:
+    """What the z^K position predicts during imagination (reward_position="outcome")."""
+
+    hidden: torch.Tensor  # (B, E) transformer output at z^K
+    logits_rewards: torch.Tensor  # (B, reward_bins)
     logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory, else None
 
 
@@ -141,3 +152,22 @@ def step_token(model: WorldModel, cache: KVCache, tokens: torch.Tensor) -> torch
         )
     hidden = model.forward_embeddings(model.token_embedding(tokens).unsqueeze(1), cache)  # (B, 1, E)
     return model.head_tokens(hidden[:, 0])
+
+
+@torch.no_grad()
+def peek_outcome(model: WorldModel, cache: KVCache, last_tokens: torch.Tensor) -> OutcomeOutput:
+    """Feed the step's last Δ-token z^K (B,), read the reward and unlock heads at it, then rewind the cache by
+    that one token, so the cache stays where the step's K-1 `step_token` calls left it and the next `step_action`
+    feeds z^K again with the next frame and action (at the same position: the same keys and values). An imagined
+    step of a `reward_position="outcome"` model thus costs K + 1 transformer calls and leaves the same state."""
+    if model.config.reward_position != "outcome":
+        raise ValueError("WorldModel.peek_outcome: this model reads its rewards at the action "
+                         "(reward_position='action'); use step_action's heads")
+    pos = cache.length % model.tokens_per_block
+    if pos != model.tokens_per_block - 1:
+        raise ValueError(f"WorldModel.peek_outcome: the cache must stand before z^K (block position "
+                         f"{model.tokens_per_block - 1}), it is at {pos}")
+    hidden = model.forward_embeddings(model.token_embedding(last_tokens).unsqueeze(1), cache)[:, 0]  # (B, E)
+    cache.rewind(1)
+    return OutcomeOutput(hidden=hidden, logits_rewards=model.head_rewards(hidden),
+                         logits_unlocks=model.unlock_logits(hidden))

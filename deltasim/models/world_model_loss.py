@@ -2,7 +2,8 @@
 
 Δ-token targets count only where both the source frame t and the target frame t+1 are real; reward and
 termination targets count on every real frame (the reward at t is the one the action at t earned, valid even
-on the last real frame of a segment cut mid-episode). Padding is made canonical at the input
+on the last real frame of a segment cut mid-episode); with `reward_position="outcome"` the reward and unlock heads
+read z^K of the transition and learn only where its next frame is real too. Padding is made canonical at the input
 (`block_padding.canonical_padding`) so padding content cannot leak into predictions. Weighted terms:
 total = latents_weight * CE(Δ-tokens) + rewards_weight * CE(rewards) + ends_weight * CE(ends), where the reward
 and termination CEs are means weighted by `reward_event_weight` at nonzero rewards and `end_event_weight` at
@@ -120,7 +121,10 @@ def world_model_losses(
         return (x * w).sum() / w.sum().clamp(min=1.0)
 
     c = model.config
-    reward_w = valid_frames * (1.0 + (c.reward_event_weight - 1.0) * (rewards != 0).float())  # (B, T)
+    valid_rewards = valid_frames  # (B, T): where the reward and unlock heads learn
+    if c.reward_position == "outcome":  # they read z^K: only transitions whose next frame is in the segment
+        valid_rewards = F.pad((mask[:, :-1] & mask[:, 1:]).float(), (0, 1))
+    reward_w = valid_rewards * (1.0 + (c.reward_event_weight - 1.0) * (rewards != 0).float())  # (B, T)
     end_w = valid_frames * (1.0 + (c.end_event_weight - 1.0) * terminated.float())  # (B, T)
     latent_ce = masked_mean(ce_latents, valid_latents)
     reward_ce = masked_mean(ce_rewards, reward_w)
@@ -133,11 +137,11 @@ def world_model_losses(
     unlock_loss = None
     if memory:
         if c.unlock_targets == "every":
-            target, counted = events, valid_frames.unsqueeze(-1).expand_as(events)  # (B, T, A): every event
+            target, counted = events, valid_rewards.unsqueeze(-1).expand_as(events)  # (B, T, A): every event
         else:
-            target, counted = unlocks, (~unlocked).float() * valid_frames.unsqueeze(-1)  # still to unlock
+            target, counted = unlocks, (~unlocked).float() * valid_rewards.unsqueeze(-1)  # still to unlock
         bce = F.binary_cross_entropy_with_logits(out.logits_unlocks.float(), target.float(), reduction="none")
-        unlock_bce = (bce * counted).sum() / valid_frames.sum().clamp(min=1.0)
+        unlock_bce = (bce * counted).sum() / valid_rewards.sum().clamp(min=1.0)
         unlock_loss = c.unlocks_weight * unlock_bce
     tile_loss = inventory_loss = None
     h_action = rearrange(out.hidden, "b (t n) e -> b t n e", n=model.tokens_per_block)[:, :, model.action_offset]
@@ -153,15 +157,16 @@ def world_model_losses(
             "latent_accuracy": masked_mean((logits_tokens.argmax(-1) == tokens).float(), valid_latents),
             "reward_ce": reward_ce.detach(),
             "reward_mae": masked_mean(
-                (model.expected_rewards(out.logits_rewards) - rewards).abs(), valid_frames
+                (model.expected_rewards(out.logits_rewards) - rewards).abs(), valid_rewards
             ),
             "end_ce": end_ce.detach(),
             "end_accuracy": masked_mean((logits_ends.argmax(-1) == terminated).float(), valid_frames),
         }
         if memory:
             metrics["unlock_bce"] = unlock_bce.detach()
-            hits = (out.logits_unlocks > 0) & unlocks  # (B, T, A)
-            metrics["unlock_recall"] = hits.sum().float() / unlocks.sum().clamp(min=1).float()
+            counted_unlocks = unlocks & (valid_rewards > 0).unsqueeze(-1)  # (B, T, A)
+            hits = (out.logits_unlocks > 0) & counted_unlocks
+            metrics["unlock_recall"] = hits.sum().float() / counted_unlocks.sum().clamp(min=1).float()
         if tile_loss is not None:
             metrics["tile_mse" if model.tile_target.kind == "pixels" else "tile_ce"] = tile_error.detach()
         if inventory_loss is not None:

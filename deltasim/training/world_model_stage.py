@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import torch
+from torch import nn
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
@@ -52,6 +53,16 @@ BEST_METRIC = "world_model/total"
 __all__ = ["WorldModelStage", "WorldModelStageConfig", "resolve_model_config", "train_world_model"]
 
 
+HEADS = ("head_rewards", "head_ends", "head_unlocks")
+"""The world model's reward, termination and unlock heads (`--world-model-heads-only` trains only these)."""
+
+
+def freeze_all_but_heads(world_model: nn.Module) -> None:
+    """Turn off the gradient of every world-model parameter outside `HEADS` (their optimizer then skips them)."""
+    for name, param in world_model.named_parameters():
+        param.requires_grad_(name.split(".")[0] in HEADS)
+
+
 class WorldModelStage:
     """The training run: models, trainers, samplers, logging, state. `run()` does the work."""
 
@@ -73,6 +84,8 @@ class WorldModelStage:
         self.components: WorldModelComponents = build_components(self.config).to(self.device)
         if stage.init_from is not None:
             self._warm_start(stage.init_from, stage.init_components)
+        if stage.world_model_heads_only:
+            freeze_all_but_heads(self.components.world_model)
         bf16 = self.config.autocast_bf16
         self.tok_trainer = TokenizerTrainer(
             self.components.tokenizer, self.config.tokenizer_optim, self.device, bf16

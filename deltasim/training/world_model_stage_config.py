@@ -95,6 +95,13 @@ class WorldModelStageConfig:
     """With --achievement-memory: what the unlock head learns, each first unlock (`first`, default) or every step
     an achievement's count rose (`every`, beyond the paper; needs a store that records event steps;
     `WorldModelConfig.unlock_targets`)."""
+    reward_position: Literal["action", "outcome"] | None = None
+    """Beyond the paper: where the reward and unlock heads read the sequence, the action (the paper) or the
+    transition's last Δ-token, after the next frame is drawn (`WorldModelConfig.reward_position`; default: the
+    preset's, `action`). The heads' weights load from --init-from either way."""
+    world_model_heads_only: bool = False
+    """Only the world model's reward, termination and unlock heads learn; every other world-model weight stays as
+    loaded from --init-from, so the Δ-token predictions (the dream's frames) stay exactly the file's."""
     event_fraction: float | None = None
     """Beyond the paper: share of each world-model batch centred on a recorded achievement unlock or episode end,
     rare kinds drawn more often (`SamplerConfig.event_fraction`; default: the preset's, 0)."""
@@ -166,6 +173,9 @@ class WorldModelStageConfig:
             raise ValueError(f"--tokenizer-zombie-weight must be > 0, got {self.tokenizer_zombie_weight}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
             raise ValueError(f"--tokenizer-focus-weight must be > 0, got {self.tokenizer_focus_weight}")
+        if self.world_model_heads_only and (self.init_from is None or "world_model" not in self.init_components):
+            raise ValueError("--world-model-heads-only keeps a trained world model but its heads: it needs "
+                             "--init-from a checkpoint with world_model in --init-components")
         if self.freeze_encoder and (self.init_from is None or "tokenizer" not in self.init_components):
             raise ValueError("--freeze-encoder keeps a trained encoder: it needs --init-from a checkpoint whose "
                              "tokenizer is loaded (--init-components tokenizer ...)")
@@ -201,6 +211,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.world_model.inventory_target_weight = stage.inventory_target_weight
     if config.world_model.inventory_target_weight and env_id != "crafter":
         raise ValueError(f"--inventory-target-weight reads Crafter's inventory, this store is {env_id!r}")
+    if stage.reward_position is not None:
+        config.world_model.reward_position = stage.reward_position
     if stage.context_blocks is not None:
         config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:
