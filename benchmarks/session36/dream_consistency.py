@@ -1,7 +1,8 @@
 """Does the dream pay what its own frames show? Rewards and unlocks against the inventory the dreamt frame draws.
 
     .venv/bin/python benchmarks/session36/dream_consistency.py CKPT [--envs 32] [--copies 2] [--horizon 15]
-        [--extra-ckpts CKPT2 ...] [--out benchmarks/results/dream_consistency.json]
+        [--extra-ckpts CKPT2 ...] [--temperature 1.0] [--extra-temperatures T2 ...]
+        [--out benchmarks/results/dream_consistency.json]
 
 The world model pays an imagined step from the heads at the action position (reward, unlock), before it samples
 the Δ-tokens that draw the next frame (facts sheet 3.3): the two are drawn independently given the context. In
@@ -129,6 +130,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=60_000)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--extra-ckpts", type=Path, nargs="*", default=[])
+    parser.add_argument("--temperature", type=float, default=1.0, help="the dreams' Δ-token sampling temperature")
+    parser.add_argument("--extra-temperatures", type=float, nargs="*", default=None,
+                        help="one temperature per --extra-ckpts file (default: --temperature for all)")
     parser.add_argument("--out", type=Path, default=RESULTS / "dream_consistency.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -151,7 +155,7 @@ def main() -> None:
         seen = first[:, None] | (np.cumsum(unlocks, axis=1) - unlocks > 0)  # (R, H, A) unlocked before the step
         return ~seen
 
-    result = {"ckpt": str(args.ckpt), "states": n, "copies": copies, "horizon": horizon, "predictors": {}}
+    result = {"ckpt": str(args.ckpt), "temperature": args.temperature, "states": n, "copies": copies, "horizon": horizon, "predictors": {}}
     result["predictors"]["real"] = consistency(start_counts, counts_of(real), ref["unlocks"],
                                                locked_before(ref["unlocks"], unlocked0), ref["rewards"], ref_ok)
     print("real", json.dumps(result["predictors"]["real"]["all_unlocks"]),
@@ -177,15 +181,20 @@ def main() -> None:
                    for name, sign in (("positive", 1.0), ("negative", -1.0))}  # (S,): each state's, times copies
     hits: dict[str, dict] = {}
     print("game", json.dumps(result["predictors"]["game_fresh_draws"]["all_unlocks"]), flush=True)
-    for path in [args.ckpt, *args.extra_ckpts]:
-        source = ckpt if path == args.ckpt else load_checkpoint(path)
-        name = "dream" if path == args.ckpt else f"dream:{path.name.removesuffix('.safetensors')}"
+    extra_temperatures = args.extra_temperatures or [args.temperature] * len(args.extra_ckpts)
+    if len(extra_temperatures) != len(args.extra_ckpts):
+        parser.error("--extra-temperatures needs one value per --extra-ckpts file")
+    for k, (path, temperature) in enumerate(zip([args.ckpt, *args.extra_ckpts], [args.temperature, *extra_temperatures],
+                                                strict=True)):
+        source = ckpt if k == 0 else load_checkpoint(path)
+        name = "dream" if k == 0 else f"dream:{path.name.removesuffix('.safetensors')}@{temperature:g}"
         dream = np.zeros((len(rows), horizon, 64, 64, 3), np.uint8)
 
         def keep_dream(part, t, obs, frames=dream):
             frames[part, t] = obs
 
-        d_rewards, d_ends, d_unlocks = replay_in_dream(source, rows, actions, args.seed + 11, on_step=keep_dream)
+        d_rewards, d_ends, d_unlocks = replay_in_dream(source, rows, actions, args.seed + 11, on_step=keep_dream,
+                                                       temperature=temperature)
         ok = valid & (np.cumsum(d_ends, 1) - d_ends == 0)
         result["predictors"][name] = consistency(before, counts_of(dream), d_unlocks, locked_before(d_unlocks, first),
                                                  d_rewards, ok, copies)
