@@ -82,6 +82,7 @@ def test_peek_matches_the_full_forward_and_leaves_the_cache(rows: bool) -> None:
                 step = wm.step_action(cache, x["actions"][:, t], frame_embeddings=wm.embed_frame(x["frames"][:, t]),
                                       last_tokens=x["tokens"][:, t - 1, K - 1], unlocked=x["unlocked"][:, t])
                 torch.testing.assert_close(step.logits_ends, full.logits_ends[:, t], **CLOSE)
+                assert step.logits_rewards is None and step.logits_unlocks is None  # read at z^K, not here
                 torch.testing.assert_close(step.logits_token, full.logits_tokens[:, t, 0], **CLOSE)
                 for k in range(1, K):
                     logits = wm.step_token(cache, x["tokens"][:, t, k - 1])

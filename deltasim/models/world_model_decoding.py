@@ -36,10 +36,10 @@ class ActionStepOutput:
     """What the action position predicts during imagination."""
 
     hidden: torch.Tensor  # (B, E) transformer output at the action position
-    logits_rewards: torch.Tensor  # (B, reward_bins)
+    logits_rewards: torch.Tensor | None  # (B, reward_bins); None with reward_position="outcome" (see peek_outcome)
     logits_ends: torch.Tensor  # (B, 2)
     logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
-    logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory, else None
+    logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory at the action, else None
 
 
 @dataclass
@@ -105,7 +105,8 @@ def step_action(
     frame_embeddings: torch.Tensor | None = None,
     unlocked: torch.Tensor | None = None,
 ) -> ActionStepOutput:
-    """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads.
+    """Feed [z^K of the previous step?, I-token?, a] (B,) and read the action position's heads (the reward and
+    unlock heads only with reward_position="action"; an "outcome" model's are read by `peek_outcome`).
 
     What must come before the action depends on where the cache stands: right after `prime` (or an
     I-token) nothing; after the previous step's K-1 `step_token` calls, `last_tokens` (its sampled
@@ -130,12 +131,13 @@ def step_action(
         parts.append(model.embed_frame(frames) if frame_embeddings is None else frame_embeddings)
     parts.append(model.embed_actions(actions, unlocked))
     hidden = model.forward_embeddings(torch.stack(parts, dim=1), cache)[:, -1]  # (B, E)
+    at_action = model.config.reward_position == "action"  # else the pay is read at z^K by peek_outcome
     return ActionStepOutput(
         hidden=hidden,
-        logits_rewards=model.head_rewards(hidden),
+        logits_rewards=model.head_rewards(hidden) if at_action else None,
         logits_ends=model.head_ends(hidden),
         logits_token=model.head_tokens(hidden),
-        logits_unlocks=model.unlock_logits(hidden),
+        logits_unlocks=model.unlock_logits(hidden) if at_action else None,
     )
 
 
