@@ -134,7 +134,6 @@ def start_contexts(rows: int) -> StartContexts:
 def dream_run(components, position: str, steps: int) -> tuple[BatchedImagination, torch.Tensor, torch.Tensor]:
     wm = components.world_model
     wm.config.reward_position = position
-    wm.reward_offset = wm.action_offset if position == "action" else wm.tokens_per_block - 1
     dream = BatchedImagination(components.tokenizer, wm, 3, torch.device("cpu"))
     dream.start_rows(np.arange(3), start_contexts(3))
     g = torch.Generator().manual_seed(5)

@@ -103,7 +103,6 @@ class WorldModel(nn.Module):
         if config.reward_position not in ("action", "outcome"):
             raise ValueError(f"WorldModelConfig.reward_position must be 'action' or 'outcome', got "
                              f"{config.reward_position!r}")
-        self.reward_offset = self.action_offset if config.reward_position == "action" else self.tokens_per_block - 1
         if config.num_achievements < 0:
             raise ValueError(f"WorldModelConfig.num_achievements must be >= 0, got {config.num_achievements}")
         self.num_achievements = config.num_achievements
@@ -126,6 +125,12 @@ class WorldModel(nn.Module):
         if not (math.isfinite(floor) and floor >= 0):
             raise ValueError(f"imagined_gain_floor must be a finite number >= 0, got {floor}")
         self.config.imagined_gain_floor = float(floor)
+
+    @property
+    def reward_offset(self) -> int:
+        """Index inside a block of the state the reward and unlock heads read: the action, or z^K (the block's last
+        token) with `reward_position="outcome"`."""
+        return self.action_offset if self.config.reward_position == "action" else self.tokens_per_block - 1
 
     # ----------------------------------------------------------------- embeddings
     def embed_frame(self, frames: torch.Tensor) -> torch.Tensor:
