@@ -14,7 +14,8 @@ for each predictor (the real reference, the game reseeded, each dream) this coun
 raises an inventory count (`RISES`), how often a paid unlock comes with the count rising in the same step's frame
 and how often a count rising on a still-locked achievement is paid; and the same for health: a negative reward
 against the health count falling. Beside it, each predictor's `events`: the real rewards it finds at the right
-step with the right sign and the deaths within one step (`event_ceiling.py`'s figures, from the same states).
+step with the right sign and the deaths within one step (`event_ceiling.py`'s `scores`, from the same states), and
+each further dream's paired difference to the first (`deltasim.eval.event_recall.paired_difference`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -31,8 +33,11 @@ import torch
 from deltasim.checkpoint import load_checkpoint
 from deltasim.envs.crafter import ACHIEVEMENTS
 from deltasim.envs.crafter_inventory import ITEMS, inventory_counts, slot_references
+from deltasim.eval.event_recall import event_hits, paired_difference, state_counts, state_recall_interval
 from deltasim.eval.live_states import play_to_snapshots, reference_futures, replay_in_dream, replay_in_game
-from deltasim.eval.rollout_fidelity import reward_detection, reward_events, termination_detection
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from event_ceiling import scores  # noqa: E402  (the same figures event_ceiling.py reports)
 
 RESULTS = Path(__file__).parents[1] / "results"
 RISES = {"collect_wood": "wood", "collect_sapling": "sapling", "collect_drink": "drink", "eat_cow": "food",
@@ -49,10 +54,11 @@ def counts_of(frames: np.ndarray) -> np.ndarray:
 
 
 def consistency(before: np.ndarray, counts: np.ndarray, unlocks: np.ndarray, locked: np.ndarray, rewards: np.ndarray,
-                ok: np.ndarray, copies: int = 1, seed: int = 0) -> dict:
+                ok: np.ndarray, groups: np.ndarray | None = None, seed: int = 0) -> dict:
     """before (R, 16) the start frame's counts, counts (R, H, 16) each step's frame, unlocks / locked (R, H, A),
-    rewards (R, H), ok (R, H) the steps that count; rows are states x `copies`. Counts per achievement and in
-    all, with the shares (`*_share`: [point, 2.5%, 97.5%], bootstrap over states)."""
+    rewards (R, H), ok (R, H) the steps that count, groups (R,) each row's state (None: one state a row). Counts
+    per achievement and in all, with the shares (`*_share`: [point, 2.5%, 97.5%], bootstrap over states)."""
+    groups = np.arange(len(before)) if groups is None else groups
     prev = np.concatenate([before[:, None], counts[:, :-1]], axis=1)  # (R, H, 16)
     rise, fall = counts > prev, counts < prev
     out, per_row = {}, {k: 0 for k in ("paid", "paid_and_rose", "rose_while_locked", "rose_and_paid")}
@@ -76,47 +82,9 @@ def consistency(before: np.ndarray, counts: np.ndarray, unlocks: np.ndarray, loc
                                ("health", health_rows, (("negative_and_dropped", "negative_rewards"),
                                                         ("dropped_and_negative", "dropped")))):
         for num, den in pairs:
-            out[group][f"{num}_share"] = share_interval(rows[num], rows[den], copies, seed)
-    return out
-
-
-def share_interval(num: np.ndarray, den: np.ndarray, copies: int, seed: int, rounds: int = 2000) -> list[float]:
-    """sum(num) / sum(den) over rows (R,) and its 95% bootstrap interval over states (rows // copies)."""
-    num, den = num.reshape(-1, copies).sum(1), den.reshape(-1, copies).sum(1)
-    picks = np.random.default_rng(seed).integers(0, len(num), size=(rounds, len(num)))
-    draws = num[picks].sum(1) / np.maximum(den[picks].sum(1), 1)
-    return [float(num.sum() / max(den.sum(), 1)), *map(float, np.percentile(draws, [2.5, 97.5]))]
-
-
-def event_scores(rewards: np.ndarray, ends: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, float]:
-    """`event_ceiling.py`'s figures: real rewards found at the right step with the right sign, deaths within one
-    step, of one predictor's rows against the reference's."""
-    r = reward_detection(rewards, ref["rewards"], ref["valid"])
-    e = termination_detection(ends, ref["terminated"], ref["valid"])
-    keep = ("positive_real", "positive_hits", "positive_recall", "positive_precision", "negative_real",
-            "negative_hits", "negative_recall", "negative_precision")
-    return {**{k: r[k] for k in keep}, "termination_real": e["real"], "termination_recall": e["recall"]}
-
-
-def state_hits(rewards: np.ndarray, ref: dict[str, np.ndarray], copies: int) -> dict[str, np.ndarray]:
-    """Per state (S,): real positive / negative rewards found at the right step, summed over its copies."""
-    out = {}
-    for name, sign in (("positive", 1.0), ("negative", -1.0)):
-        hits = reward_events(ref["rewards"], sign, ref["valid"]) & reward_events(rewards, sign, ref["valid"])
-        out[name] = hits.sum(1).reshape(-1, copies).sum(1)
-    return out
-
-
-def paired_difference(a: dict, b: dict, real: dict, seed: int, rounds: int = 2000) -> dict:
-    """Recall of b minus recall of a (state hit counts from `state_hits`, `real` the states' real event counts
-    times copies), with a 95% bootstrap interval over states."""
-    rng = np.random.default_rng(seed)
-    out = {}
-    for name in ("positive", "negative"):
-        d, n = b[name] - a[name], real[name]
-        picks = rng.integers(0, len(n), size=(rounds, len(n)))
-        draws = d[picks].sum(1) / np.maximum(n[picks].sum(1), 1)
-        out[name] = [float(d.sum() / max(n.sum(), 1)), *map(float, np.percentile(draws, [2.5, 97.5]))]
+            share = float(rows[num].sum() / max(rows[den].sum(), 1))
+            interval = state_recall_interval(rows[den][:, None], rows[num][:, None], groups, seed) or [share, share]
+            out[group][f"{num}_share"] = [share, *interval]
     return out
 
 
@@ -174,12 +142,11 @@ def main() -> None:
     g_rewards, g_ends, g_unlocks = replay_in_game(rows, actions, args.seed + 7, on_step=keep_game)
     ok = game_ok & valid & (np.cumsum(g_ends, 1) - g_ends == 0)
     ref_rows = {k: np.repeat(v, copies, axis=0) for k, v in ref.items()}
+    groups = np.repeat(np.arange(n), copies)  # (R,) each row's state
     result["predictors"]["game_fresh_draws"] = consistency(before, counts_of(game), g_unlocks,
-                                                           locked_before(g_unlocks, first), g_rewards, ok, copies)
-    result["predictors"]["game_fresh_draws"]["events"] = event_scores(g_rewards, g_ends, ref_rows)
-    real_events = {name: np.repeat(reward_events(ref["rewards"], sign, ref["valid"]).sum(1), 1) * copies
-                   for name, sign in (("positive", 1.0), ("negative", -1.0))}  # (S,): each state's, times copies
-    hits: dict[str, dict] = {}
+                                                           locked_before(g_unlocks, first), g_rewards, ok, groups)
+    result["predictors"]["game_fresh_draws"]["events"] = scores(g_rewards, g_ends, ref_rows)
+    first_counts = None  # the first dream's per-state event counts, the base of the paired differences
     print("game", json.dumps(result["predictors"]["game_fresh_draws"]["all_unlocks"]), flush=True)
     extra_temperatures = args.extra_temperatures or [args.temperature] * len(args.extra_ckpts)
     if len(extra_temperatures) != len(args.extra_ckpts):
@@ -197,12 +164,13 @@ def main() -> None:
                                                        temperature=temperature)
         ok = valid & (np.cumsum(d_ends, 1) - d_ends == 0)
         result["predictors"][name] = consistency(before, counts_of(dream), d_unlocks, locked_before(d_unlocks, first),
-                                                 d_rewards, ok, copies)
-        result["predictors"][name]["events"] = event_scores(d_rewards, d_ends, ref_rows)
-        hits[name] = state_hits(d_rewards, ref_rows, copies)
-        if name != "dream":
-            result["predictors"][name]["paired_minus_first"] = paired_difference(hits["dream"], hits[name], real_events,
-                                                                                 args.seed)
+                                                 d_rewards, ok, groups)
+        result["predictors"][name]["events"] = scores(d_rewards, d_ends, ref_rows)
+        counts = state_counts(event_hits(d_rewards, d_ends, ref_rows), groups)
+        if first_counts is None:
+            first_counts = counts
+        else:
+            result["predictors"][name]["paired_minus_first"] = paired_difference(first_counts, counts, seed=args.seed)
         print(name, json.dumps(result["predictors"][name]), flush=True)
     result["seconds"] = round(time.perf_counter() - start, 1)
     result["load_average"] = [round(x, 2) for x in os.getloadavg()]
