@@ -107,7 +107,8 @@ def world_model_losses(
     tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
     out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None)
 
-    valid_latents = (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
+    real_transitions = mask[:, :-1] & mask[:, 1:]  # (B, T-1): frames t and t+1 both real
+    valid_latents = real_transitions.unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
     valid_frames = mask.float()  # (B, T)
     logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)
     ce_latents = F.cross_entropy(rearrange(logits_tokens, "b t k v -> b v t k"), tokens, reduction="none")
@@ -123,7 +124,7 @@ def world_model_losses(
     c = model.config
     valid_rewards = valid_frames  # (B, T): where the reward and unlock heads learn
     if c.reward_position == "outcome":  # they read z^K: only transitions whose next frame is in the segment
-        valid_rewards = F.pad((mask[:, :-1] & mask[:, 1:]).float(), (0, 1))
+        valid_rewards = F.pad(real_transitions.float(), (0, 1))
     reward_w = valid_rewards * (1.0 + (c.reward_event_weight - 1.0) * (rewards != 0).float())  # (B, T)
     end_w = valid_frames * (1.0 + (c.end_event_weight - 1.0) * terminated.float())  # (B, T)
     latent_ce = masked_mean(ce_latents, valid_latents)
