@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from einops import rearrange
+from event_ceiling import scores  # the same figures event_ceiling.py reports (this folder is on sys.path)
 from PIL import Image
 
 from deltasim.checkpoint import Checkpoint, load_checkpoint
@@ -40,21 +41,11 @@ from deltasim.eval.live_states import (
     replay_in_dream,
     replay_in_game,
 )
-from deltasim.eval.rollout_fidelity import reward_detection, termination_detection
 from deltasim.models.build import build_components
 
 RESULTS = Path(__file__).parent / "results"
 BUCKETS = {"h1": slice(0, 1), "h2-5": slice(1, 5), "h6-15": slice(5, 15)}
 NEGATIVE = -0.05
-
-
-def event_scores(rewards: np.ndarray, ends: np.ndarray, ref: dict[str, np.ndarray]) -> dict[str, float]:
-    """`rollout_fidelity`'s reward and death recall of one predictor's rows against the reference rows (as
-    `event_ceiling.py` reports them)."""
-    r = reward_detection(rewards, ref["rewards"], ref["valid"])
-    e = termination_detection(ends, ref["terminated"], ref["valid"])
-    keep = ("positive_real", "positive_hits", "positive_recall", "negative_real", "negative_hits", "negative_recall")
-    return {**{k: r[k] for k in keep}, "termination_real": e["real"], "termination_recall": e["recall"]}
 
 
 def ratio_interval(hits: np.ndarray, totals: np.ndarray, groups: np.ndarray, seed: int,
@@ -173,7 +164,7 @@ def main() -> None:
     def report(name: str, frames: np.ndarray, rewards: np.ndarray, ends: np.ndarray, ok: np.ndarray) -> None:
         adjacent = adjacent_zombies(frames).any(-1) & ok
         table = strike_table(real_strike, real_adjacent, adjacent, rewards, valid, groups, args.seed)
-        result["predictors"][name] = {**table, "events": event_scores(rewards, ends, ref_rows)}
+        result["predictors"][name] = {**table, "events": scores(rewards, ends, ref_rows)}
         print(name, json.dumps(result["predictors"][name]), flush=True)
 
     game_frames = np.zeros((len(rows), horizon, 64, 64, 3), np.uint8)
