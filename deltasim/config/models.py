@@ -257,4 +257,9 @@ class WorldModelConfig:
     `outcome` (beyond the paper): the state at the transition's last Delta-token z^K, which has seen all K of them,
     so the dream pays what the frame it draws shows (a wood count that rises is paid, a health count that falls
     costs); trained only on steps whose next frame is in the segment. The termination head stays at the action."""
+    frames_given_pay: bool = False
+    """Beyond the paper: draw each step's Delta-tokens given its pay (`deltasim.models.pay_input`). The pay is drawn
+    at the action as in the paper (the unlock head's events, and the rest reward drawn by sign instead of paid as
+    the head's mean), then enters z^1's prediction and z^1's input, so the next frame shows what was paid; trained
+    with the real pay (teacher forcing). Needs `reward_position="action"`. False: the paper."""
 

@@ -18,6 +18,10 @@ With achievement memory (`WorldModelConfig.num_achievements` > 0) each row also 
 episode has unlocked (`unlocked`, from the start context, then from its own imagined unlocks): every action call
 feeds them, an imagined step's reward is the reward head's value plus 1 per unlock sampled among the others,
 and an unlocked achievement is never paid again in that row's episode.
+
+With `WorldModelConfig.frames_given_pay` the pay is drawn at the action (the unlock head's events, the rest reward by
+sign) and the Δ-tokens are drawn given it (`deltasim.models.pay_input`); each block's pay is kept with it for
+re-primes, and a start context's pay comes from its recorded rewards and events (`StartContexts.pays`).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import torch
 from deltasim.dream.starts import StartContexts
 from deltasim.models.block_padding import canonical_padding
 from deltasim.models.cnn_inference import in_row_chunks
+from deltasim.models.pay_input import drawn_pays
 from deltasim.models.sampling import sample_categorical
 from deltasim.models.world_model import WorldModel
 
@@ -36,9 +41,10 @@ class BlockHistory:
     """Ring buffer of each row's most recent blocks (I-token, action, Δ-tokens) for sliding re-primes."""
 
     def __init__(self, rows: int, capacity: int, num_tokens: int, embed_dim: int | None, device,
-                 num_achievements: int = 0) -> None:
+                 num_achievements: int = 0, pay_width: int = 0) -> None:
         self.capacity = capacity
         self.actions = torch.zeros(rows, capacity, dtype=torch.long, device=device)
+        self.pays = torch.zeros(rows, capacity, pay_width, device=device)  # (N, capacity, P); P = 0 without
         self.unlocked = torch.zeros(rows, capacity, num_achievements, dtype=torch.bool, device=device)
         self.tokens = torch.zeros(rows, capacity, num_tokens, dtype=torch.long, device=device)
         self.iembs = None if embed_dim is None else torch.zeros(rows, capacity, embed_dim, device=device)
@@ -46,11 +52,14 @@ class BlockHistory:
         self.device = device
 
     def append(self, iembs: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor,
-               unlocked: torch.Tensor | None = None) -> None:
-        """One block for every row: I (N, E) | None, actions (N,), tokens (N, K), unlocked (N, A) | None."""
+               unlocked: torch.Tensor | None = None, pays: torch.Tensor | None = None) -> None:
+        """One block for every row: I (N, E) | None, actions (N,), tokens (N, K), unlocked (N, A) | None, pays
+        (N, P) | None."""
         rows = torch.arange(len(self.count), device=self.device)
         slot = torch.as_tensor(self.count % self.capacity, device=self.device)
         self.actions[rows, slot] = actions
+        if pays is not None:
+            self.pays[rows, slot] = pays
         if unlocked is not None:
             self.unlocked[rows, slot] = unlocked
         self.tokens[rows, slot] = tokens
@@ -59,12 +68,14 @@ class BlockHistory:
         self.count += 1
 
     def set_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
-                 tokens: torch.Tensor, unlocked: torch.Tensor | None = None) -> None:
+                 tokens: torch.Tensor, unlocked: torch.Tensor | None = None, pays: torch.Tensor | None = None) -> None:
         """Restart `rows` with n blocks: I (R, n, E) | None, actions (R, n), tokens (R, n, K), unlocked
-        (R, n, A) | None."""
+        (R, n, A) | None, pays (R, n, P) | None."""
         n = min(actions.shape[1], self.capacity)
         rows_dev = torch.as_tensor(rows, device=self.device)
         self.actions[rows_dev, :n] = actions[:, -n:] if n else self.actions[rows_dev, :0]
+        if pays is not None and n:
+            self.pays[rows_dev, :n] = pays[:, -n:]
         if unlocked is not None and n:
             self.unlocked[rows_dev, :n] = unlocked[:, -n:]
         self.tokens[rows_dev, :n] = tokens[:, -n:] if n else self.tokens[rows_dev, :0]
@@ -90,6 +101,10 @@ class BlockHistory:
         """The unlocked bits (R, k, A) of the last k blocks of `rows`, in order."""
         return self.unlocked[self._slots(rows, k)]
 
+    def last_pays(self, rows: np.ndarray, k: int) -> torch.Tensor:
+        """The pays (R, k, P) of the last k blocks of `rows`, in order."""
+        return self.pays[self._slots(rows, k)]
+
 
 class BatchedImagination:
     """The dream's state and its batched step; knows models, not gymnasium."""
@@ -110,8 +125,9 @@ class BatchedImagination:
         self.cache = world_model.new_row_cache(num_rows, device)
         embed_dim = cfg.transformer.embed_dim if self.use_i else None
         self.num_achievements = world_model.num_achievements
+        self.pay_width = 0 if world_model.pay is None else world_model.pay.width
         self.history = BlockHistory(num_rows, max_blocks, cfg.tokens_per_frame, embed_dim, device,
-                                    self.num_achievements)
+                                    self.num_achievements, self.pay_width)
         self.unlocked = torch.zeros(num_rows, self.num_achievements, dtype=torch.bool, device=device)
         """(N, A) achievements each row's episode has unlocked (achievement memory; A = 0 without)."""
         self.last_unlocks = torch.zeros_like(self.unlocked)  # (N, A) what the last step unlocked
@@ -144,8 +160,11 @@ class BatchedImagination:
         if self.use_i:
             iembs = in_row_chunks(wm.embed_frame, self._context_chunk(n + 1), frames)  # (R, n+1, E)
         unlocked = contexts.unlocked_bits(self.num_achievements, self.device)  # (R, n+1, A)
-        self._prime_rows(rows, iembs, actions, tokens, unlocked[:, :n])
-        self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens, unlocked[:, :n])
+        pays = None
+        if self.pay_width:
+            pays = contexts.pays(self.num_achievements, wm.config.unlock_targets, self.device)  # (R, n, P)
+        self._prime_rows(rows, iembs, actions, tokens, unlocked[:, :n], pays)
+        self.history.set_rows(rows, None if iembs is None else iembs[:, :n], actions, tokens, unlocked[:, :n], pays)
         rows_dev = torch.as_tensor(rows, device=self.device)
         self.unlocked[rows_dev] = unlocked[:, n]
         self.last_unlocks[rows_dev] = False
@@ -155,11 +174,11 @@ class BatchedImagination:
             self.iembs[rows_dev] = iembs[:, n].to(self.iembs.dtype)
 
     def _prime_rows(self, rows: np.ndarray, iembs: torch.Tensor | None, actions: torch.Tensor,
-                    tokens: torch.Tensor, unlocked: torch.Tensor) -> None:
+                    tokens: torch.Tensor, unlocked: torch.Tensor, pays: torch.Tensor | None = None) -> None:
         """Prime a small cache for `rows` with n blocks, the last one left open, then load it in."""
         scratch = self.world_model.new_cache(len(rows), self.device)
         self.world_model.prime(scratch, None, actions, tokens, frame_embeddings=iembs, open_block=True,
-                               unlocked=unlocked if self.num_achievements else None)
+                               unlocked=unlocked if self.num_achievements else None, pays=pays)
         self.cache.load_rows(rows, scratch)
 
     def _slide_full_rows(self) -> None:
@@ -171,7 +190,8 @@ class BatchedImagination:
         if self.use_i:
             current = self.iembs[torch.as_tensor(full, device=self.device)][:, None]  # (R, 1, E)
             iembs = torch.cat([iembs, current], dim=1)
-        self._prime_rows(full, iembs, actions, tokens, self.history.last_unlocked(full, self.window_keep))
+        pays = self.history.last_pays(full, self.window_keep) if self.pay_width else None
+        self._prime_rows(full, iembs, actions, tokens, self.history.last_unlocked(full, self.window_keep), pays)
         self.reprimes += len(full)
 
     def _pay(self, logits_rewards: torch.Tensor, logits_unlocks: torch.Tensor | None, draws: torch.Tensor | None,
@@ -183,6 +203,21 @@ class BatchedImagination:
             return rewards, None
         unlocks = wm.imagined_unlocks(logits_unlocks, self.unlocked, draws=draws)  # (N, A)
         return rewards + unlocks.sum(-1).to(rewards.dtype), unlocks
+
+    def _draw_pay(self, logits_rewards: torch.Tensor, logits_unlocks: torch.Tensor | None,
+                  draws: torch.Tensor | None, generator: torch.Generator
+                  ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+        """`_pay` for a `frames_given_pay` model: the rest reward drawn by sign; also the pays (N, P) that its
+        Δ-tokens are drawn given (the unlock head's events, or with `first` targets the unlocks)."""
+        wm = self.world_model
+        rewards, signs = wm.imagined_rest_signs(logits_rewards, generator)  # (N,), (N,)
+        if draws is None:
+            return rewards, None, drawn_pays(None, signs)
+        events = wm.imagined_events(logits_unlocks, draws)  # (N, A)
+        unlocks = events & ~self.unlocked
+        if wm.config.unlock_targets != "every":
+            events = unlocks  # the head's targets were first unlocks: that is what the frames were trained on
+        return rewards + unlocks.sum(-1).to(rewards.dtype), unlocks, drawn_pays(events, signs)
 
     @torch.no_grad()
     def step(self, actions: torch.Tensor, generator: torch.Generator,
@@ -204,7 +239,10 @@ class BatchedImagination:
         draws = None
         if memory:  # drawn here in both modes, so both draw the same random numbers in the same order
             draws = torch.rand(self.unlocked.shape, generator=generator, device=self.unlocked.device)  # (N, A)
-        if not outcome:
+        pays = None
+        if wm.pay is not None:  # the pay first, then the frame given it
+            rewards, unlocks, pays = self._draw_pay(out.logits_rewards, out.logits_unlocks, draws, generator)
+        elif not outcome:
             rewards, unlocks = self._pay(out.logits_rewards, out.logits_unlocks, draws, generator)
         self.imagined_steps += self.num_rows
         terminated = wm.imagined_terminations(out.logits_ends, generator)  # (N,)
@@ -212,9 +250,11 @@ class BatchedImagination:
         if random_tokens:
             def sample(logits, gen, _temperature):
                 return torch.randint(0, logits.shape[-1], logits.shape[:1], generator=gen, device=logits.device)
-        tokens = [sample(out.logits_token, generator, self.temperature)]
-        for _ in range(wm.num_tokens - 1):
-            tokens.append(sample(wm.step_token(self.cache, tokens[-1]), generator, self.temperature))
+        first = out.logits_token if pays is None else wm.first_token_logits(out.hidden, pays)  # (N, vocab)
+        tokens = [sample(first, generator, self.temperature)]
+        for k in range(1, wm.num_tokens):
+            logits = wm.step_token(self.cache, tokens[-1], pays if k == 1 else None)  # z^1 with its pay
+            tokens.append(sample(logits, generator, self.temperature))
         tokens = torch.stack(tokens, dim=1)  # (N, K)
         if outcome:  # the pay is read after z^K: it sees what the next frame will show
             peek = wm.peek_outcome(self.cache, tokens[:, -1])
@@ -225,7 +265,7 @@ class BatchedImagination:
             self.paid_unlocks += unlocks.sum(0)
         next_frames = in_row_chunks(lambda x, a, z: self.tokenizer.decode_ids(x, a, z, clamp=True),
                                     self.cnn_chunk, self.frames, actions, tokens)  # (N, 3, 64, 64)
-        self.history.append(self.iembs, actions, tokens, unlocked_before)
+        self.history.append(self.iembs, actions, tokens, unlocked_before, pays)
         self.pending_tokens = tokens[:, -1]  # z^K closes the block with the next action call
         if self.use_i:
             self.iembs = in_row_chunks(wm.embed_frame, self.cnn_chunk, next_frames).float()  # I_{t+1}; state stays fp32 under autocast

@@ -17,6 +17,7 @@ from einops import rearrange
 
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
+from deltasim.models.pay_input import real_pays
 
 
 @dataclass
@@ -29,6 +30,12 @@ class StartContexts:
     unlocked: torch.Tensor | None = None
     """(S, n+1, A) bool: achievements unlocked before each frame's action (`deltasim.data.unlocks`), for world
     models with achievement memory; None: unknown, read as nothing unlocked."""
+    rewards: torch.Tensor | None = None
+    """(S, n) float: the reward each burn-in action earned, for world models that draw frames given the pay
+    (`WorldModelConfig.frames_given_pay`); None: unknown, read as no health change."""
+    events: torch.Tensor | None = None
+    """(S, n, A) bool: the achievements each burn-in action raised, first time or not (`unlock_targets="every"`
+    pays); None: unknown, read as the first unlocks that `unlocked` shows."""
 
     def __post_init__(self) -> None:
         s, n1 = self.frames.shape[:2]
@@ -42,6 +49,12 @@ class StartContexts:
                                           or tuple(self.unlocked.shape[:2]) != (s, n1)):
             raise ValueError(f"StartContexts: unlocked must be bool {(s, n1)} + (A,), got {self.unlocked.dtype} "
                              f"{tuple(self.unlocked.shape)}")
+        if self.rewards is not None and tuple(self.rewards.shape) != (s, n1 - 1):
+            raise ValueError(f"StartContexts: rewards must be {(s, n1 - 1)}, got {tuple(self.rewards.shape)}")
+        if self.events is not None and (self.events.dtype != torch.bool or self.events.ndim != 3
+                                        or tuple(self.events.shape[:2]) != (s, n1 - 1)):
+            raise ValueError(f"StartContexts: events must be bool {(s, n1 - 1)} + (A,), got {self.events.dtype} "
+                             f"{tuple(self.events.shape)}")
         if s and not bool(self.mask[:, -1].all()):
             raise ValueError("StartContexts: the last frame of every context must be real (mask True)")
 
@@ -56,16 +69,17 @@ class StartContexts:
     def select(self, index: torch.Tensor | np.ndarray) -> StartContexts:
         """The contexts at `index`."""
         index = torch.as_tensor(index, dtype=torch.long)
-        unlocked = None if self.unlocked is None else self.unlocked[index]
-        return StartContexts(self.frames[index], self.actions[index], self.mask[index], unlocked)
+        pick = [None if x is None else x[index] for x in (self.unlocked, self.rewards, self.events)]
+        return StartContexts(self.frames[index], self.actions[index], self.mask[index], *pick)
 
     def last(self, k: int) -> StartContexts:
         """The contexts cut to their last k transitions (k + 1 frames, the same last frame); 0 <= k <= n."""
         if not 0 <= k <= self.burn_in:
             raise ValueError(f"StartContexts.last: k must be in [0, {self.burn_in}], got {k}")
         unlocked = None if self.unlocked is None else self.unlocked[:, -(k + 1):]
+        rewards, events = (None if x is None else x[:, self.burn_in - k:] for x in (self.rewards, self.events))
         return StartContexts(self.frames[:, -(k + 1):], self.actions[:, self.burn_in - k:], self.mask[:, -(k + 1):],
-                             unlocked)
+                             unlocked, rewards, events)
 
     def unlocked_bits(self, width: int, device: torch.device | str) -> torch.Tensor:
         """(S, n+1, width) bool on `device`: `unlocked` (zeros where None or padded; width 0 for a world model
@@ -77,6 +91,23 @@ class StartContexts:
                              f"{self.unlocked.shape[-1]}")
         return (self.unlocked & self.mask.unsqueeze(-1)).to(device)
 
+    def pays(self, num_achievements: int, unlock_targets: str, device: torch.device | str) -> torch.Tensor:
+        """(S, n, P) float on `device`: what each burn-in transition paid (`deltasim.models.pay_input.real_pays`),
+        from `rewards`, `events` and the first unlocks `unlocked` shows; unknown parts read as nothing paid."""
+        unlocked = self.unlocked_bits(num_achievements, device)  # (S, n+1, A)
+        unlocks = unlocked[:, 1:] & ~unlocked[:, :-1]  # (S, n, A) first unlocks
+        events = None
+        if num_achievements:
+            events = unlocks
+            if unlock_targets == "every" and self.events is not None:
+                events = self.events.to(device) | unlocks
+        if self.rewards is None:
+            rest = torch.full(self.actions.shape, float("nan"), device=device)
+        else:
+            rest = self.rewards.to(device).float() - unlocks.sum(-1).float()
+        real = (self.mask[:, :-1] & self.mask[:, 1:]).to(device).unsqueeze(-1)  # (S, n, 1)
+        return real_pays(rest, events) * real.float()
+
     def float_frames(self, device: torch.device | str) -> torch.Tensor:
         """(S, n+1, 3, 64, 64) float in [0, 1] on `device`."""
         return rearrange(self.frames.to(device), "s t h w c -> s t c h w").float() / 255.0
@@ -84,17 +115,18 @@ class StartContexts:
     def to_tensors(self, prefix: str = "start_bank") -> dict[str, torch.Tensor]:
         """Checkpoint tensors (prefix.frames / .actions / .mask, and .unlocked where known)."""
         tensors = {f"{prefix}.frames": self.frames, f"{prefix}.actions": self.actions, f"{prefix}.mask": self.mask}
-        if self.unlocked is not None:
-            tensors[f"{prefix}.unlocked"] = self.unlocked
+        for name in ("unlocked", "rewards", "events"):
+            if getattr(self, name) is not None:
+                tensors[f"{prefix}.{name}"] = getattr(self, name)
         return tensors
 
     @classmethod
     def from_tensors(cls, tensors: dict[str, torch.Tensor], prefix: str = "start_bank") -> StartContexts:
         """Inverse of `to_tensors`; KeyError if the bank is absent."""
-        unlocked = tensors.get(f"{prefix}.unlocked")
+        optional = [tensors.get(f"{prefix}.{name}") for name in ("unlocked", "rewards", "events")]
         return cls(
             tensors[f"{prefix}.frames"].cpu(), tensors[f"{prefix}.actions"].cpu(), tensors[f"{prefix}.mask"].cpu(),
-            None if unlocked is None else unlocked.cpu(),
+            *(None if x is None else x.cpu() for x in optional),
         )
 
 
@@ -145,10 +177,12 @@ class StoreStarts:
         ones first."""
         late = round(self.late_fraction * num) if self._has_late_episodes() else 0
         parts = [self._draw(n, m) for n, m in ((late, self.late_from), (num - late, 0)) if n] or [self._draw(num, 0)]
-        return parts[0] if len(parts) == 1 else StartContexts(
-            torch.cat([p.frames for p in parts]), torch.cat([p.actions for p in parts]),
-            torch.cat([p.mask for p in parts]),
-            None if any(p.unlocked is None for p in parts) else torch.cat([p.unlocked for p in parts]))
+        if len(parts) == 1:
+            return parts[0]
+        optional = [None if any(getattr(p, name) is None for p in parts) else torch.cat([getattr(p, name) for p in parts])
+                    for name in ("unlocked", "rewards", "events")]
+        return StartContexts(torch.cat([p.frames for p in parts]), torch.cat([p.actions for p in parts]),
+                             torch.cat([p.mask for p in parts]), *optional)
 
     def _has_late_episodes(self) -> bool:
         if self.late_fraction == 0.0:
@@ -163,7 +197,9 @@ class StoreStarts:
                                     update_counts=self.update_counts, newest=self.newest, min_step=min_step)
         frames = rearrange(batch.frames, "b t c h w -> b t h w c").contiguous()
         unlocked = batch.unlocked if bool(batch.unlocks_known.all()) else None
-        return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask, unlocked)
+        events = batch.events[:, :-1].contiguous() if bool(batch.events_known.all()) else None
+        return StartContexts(frames, batch.actions[:, :-1].contiguous(), batch.mask, unlocked,
+                             batch.rewards[:, :-1].float().contiguous(), events)
 
 
 def make_start_bank(store: EpisodeStore, num: int = 32, burn_in: int = 5, seed: int = 0,

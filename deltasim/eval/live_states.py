@@ -42,6 +42,10 @@ class Snapshot:
     """The player's inventory at the copy."""
     step: int
     """The episode's step count at the copy (Crafter's day: dusk from ~150, the darkest at 210)."""
+    rewards: np.ndarray | None = None  # (n,) float32
+    """The rewards the context's actions earned (the pay a `frames_given_pay` dream is primed with)."""
+    events: np.ndarray | None = None  # (n, A) bool
+    """The achievements whose count each context action raised, first time or not."""
 
 
 def play_to_snapshots(ckpt: Checkpoint, envs: int, snapshots: list[int], burn_in: int, seed: int,
@@ -57,27 +61,36 @@ def play_to_snapshots(ckpt: Checkpoint, envs: int, snapshots: list[int], burn_in
     obs = np.stack([o for o, _ in first])
     infos = [i for _, i in first]
     history = [([o], [], [i["achievements_vector"] > 0]) for o, i in first]  # frames, actions, unlocked
+    paid = [([], []) for _ in first]  # rewards, events of each world's context actions
+    counts = [i["achievements_vector"].copy() for _, i in first]
     out: list[Snapshot] = []
     for t in range(1, max(snapshots) + 1):
         policy.observe_infos({"achievements_vector": np.stack([i["achievements_vector"] for i in infos])})
         actions = policy(obs)
         for k, env in enumerate(real):
-            o, _, terminated, truncated, info = env.step(int(actions[k]))
+            o, reward, terminated, truncated, info = env.step(int(actions[k]))
             frames, acts, unlocked = history[k]
+            rewards, events = paid[k]
             acts.append(int(actions[k]))
+            rewards.append(float(reward))
+            events.append(info["achievements_vector"] > counts[k])
             if terminated or truncated:
                 o, info = env.reset()
                 policy.reset(np.array([k]))
                 history[k] = frames, acts, unlocked = [], [], []
+                paid[k] = rewards, events = [], []
+            counts[k] = info["achievements_vector"].copy()
             frames.append(o)
             unlocked.append(info["achievements_vector"] > 0)
             del frames[: -(burn_in + 1)], acts[: -burn_in], unlocked[: -(burn_in + 1)]
+            del rewards[: -burn_in], events[: -burn_in]
             obs[k], infos[k] = o, info
             if len(frames) != burn_in + 1 or len(acts) != burn_in or (limit is not None and len(out) >= limit):
                 continue
             if (t in snapshots) if should_copy is None else should_copy(k, env, t):
                 out.append(Snapshot(copy.deepcopy(env), np.stack(frames), np.array(acts), np.stack(unlocked),
-                                    dict(info["inventory"]), int(env.crafter_env._step)))
+                                    dict(info["inventory"]), int(env.crafter_env._step),
+                                    np.array(rewards, dtype=np.float32), np.stack(events)))
         if limit is not None and len(out) >= limit:
             break
     return out
@@ -90,10 +103,13 @@ def snapshot_contexts(snaps: list[Snapshot], last: int | None = None) -> StartCo
     if last is not None and not 1 <= last <= n:
         raise ValueError(f"snapshot_contexts: last must be in [1, {n}] (the snapshots' context), got {last}")
     keep = n - (n if last is None else last)  # leading transitions dropped
+    recorded = all(s.rewards is not None and s.events is not None for s in snaps)
     return StartContexts(torch.as_tensor(np.stack([s.frames[keep:] for s in snaps])),
                          torch.as_tensor(np.stack([s.actions[keep:] for s in snaps])),
                          torch.ones(len(snaps), n + 1 - keep, dtype=torch.bool),
-                         torch.as_tensor(np.stack([s.unlocked[keep:] for s in snaps])))
+                         torch.as_tensor(np.stack([s.unlocked[keep:] for s in snaps])),
+                         torch.as_tensor(np.stack([s.rewards[keep:] for s in snaps])) if recorded else None,
+                         torch.as_tensor(np.stack([s.events[keep:] for s in snaps])) if recorded else None)
 
 
 class AgentActor:

@@ -63,10 +63,12 @@ class RealSegments:
                             part(self.first_steps))
 
     def starts(self) -> StartContexts:
-        """The real burn-in contexts (n transitions, n + 1 frames) the dream starts from."""
+        """The real burn-in contexts (n transitions, n + 1 frames) the dream starts from, with their rewards (the
+        pay a `frames_given_pay` dream is primed with; repeat events are not recorded here)."""
         n = self.burn_in
         return StartContexts(self.frames[:, : n + 1].contiguous(), self.actions[:, :n].contiguous(),
-                             torch.ones(len(self.frames), n + 1, dtype=torch.bool), self.unlocked)
+                             torch.ones(len(self.frames), n + 1, dtype=torch.bool), self.unlocked,
+                             self.rewards[:, :n].contiguous())
 
 
 def sample_segments(store: EpisodeStore, split: str, num: int, burn_in: int, horizon: int,

@@ -27,8 +27,9 @@ import torch.nn.functional as F
 from einops import rearrange
 
 from deltasim.config import WorldModelConfig
+from deltasim.models.pay_input import REST_THRESHOLD
 from deltasim.models.sampling import sample_categorical
-from deltasim.models.two_hot import TwoHot
+from deltasim.models.two_hot import TwoHot, symexp
 
 SIGN_VALUES = (-1.0, 0.0, 1.0)
 """Reward of each class of the `sign` head."""
@@ -114,10 +115,51 @@ def imagined_rewards(
     return rewards
 
 
+def imagined_rest_signs(
+    config: WorldModelConfig,
+    two_hot: TwoHot,
+    logits: torch.Tensor,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rewards of imagined steps drawn by sign (`frames_given_pay` models, whose Δ-tokens are drawn given the sign):
+    logits (..., C) -> (rewards (...) float, signs (...) int64 in {-1, 0, 1}).
+
+    two_hot: the head's calibrated buckets are split by value (below -0.05, within, above +0.05); a group is drawn
+    by its probability and the reward is symexp of the group's mean bucket (0 for the middle group, which is the
+    bucket at 0 alone at the default spacing), so its expectation is about the head's mean. sign: the class sampled
+    as `imagined_rewards` does. Positive rewards below `imagined_gain_floor` -> 0 (their sign kept)."""
+    logits = calibrated_reward_logits(config, two_hot, logits)
+    if config.reward_head == "sign":
+        signs = sample_categorical(logits, generator) - 1
+        rewards = signs.float()
+    else:
+        bins = two_hot.bins.to(logits.device)  # (C,)
+        values = symexp(bins)
+        group = (values > REST_THRESHOLD).long() - (values < -REST_THRESHOLD).long()  # (C,) in {-1, 0, 1}
+        probs = F.softmax(logits, dim=-1)  # (..., C)
+        members = F.one_hot(group + 1, 3).to(probs.dtype)  # (C, 3)
+        mass = probs @ members  # (..., 3)
+        signs = sample_categorical(mass.clamp_min(1e-30).log(), generator) - 1  # (...)
+        weight = probs * (group == signs.unsqueeze(-1)).to(probs.dtype)  # (..., C): the drawn group's buckets
+        mean_bin = (weight * bins).sum(-1) / weight.sum(-1).clamp_min(1e-30)
+        rewards = torch.where(signs == 0, torch.zeros_like(mean_bin), symexp(mean_bin))
+    floor = config.imagined_gain_floor
+    if floor > 0:
+        rewards = rewards.masked_fill((rewards > 0) & (rewards < floor), 0.0)
+    return rewards, signs
+
+
 def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,
                           generator: torch.Generator | None = None) -> torch.Tensor:
     """Terminations of imagined steps, logits (..., 2) -> (...) bool, sampled from the calibrated head."""
     return sample_categorical(calibrated_end_logits(config, logits), generator).bool()
+
+
+def imagined_events(config: WorldModelConfig, logits: torch.Tensor, draws: torch.Tensor) -> torch.Tensor:
+    """What the unlock head says the imagined step did, before the episode's unlocked set masks it: each
+    achievement with probability sigmoid(calibrated logit), compared with the uniforms `draws` (..., A) -> (..., A)
+    bool (with `unlock_targets="every"`, a raise of its count; `imagined_unlocks` pays those still locked)."""
+    return draws < torch.sigmoid(calibrated_unlock_logits(config, logits))
 
 
 def imagined_unlocks(config: WorldModelConfig, logits: torch.Tensor, unlocked: torch.Tensor,
@@ -125,7 +167,6 @@ def imagined_unlocks(config: WorldModelConfig, logits: torch.Tensor, unlocked: t
     """Unlocks of imagined steps (achievement memory): each achievement not in `unlocked` (..., A) bool is
     unlocked with probability sigmoid(calibrated logit) (..., A); one already unlocked never is. -> (..., A)
     bool. `draws`: the uniforms (..., A) to compare with, drawn earlier (else drawn here from `generator`)."""
-    p = torch.sigmoid(calibrated_unlock_logits(config, logits))
     if draws is None:
-        draws = torch.rand(p.shape, generator=generator, device=p.device)
-    return (draws < p) & ~unlocked
+        draws = torch.rand(logits.shape, generator=generator, device=logits.device)
+    return imagined_events(config, logits, draws) & ~unlocked

@@ -13,6 +13,8 @@ action position. With achievement memory (`num_achievements` > 0) the action tok
 of the achievements unlocked so far, and an unlock head (one logit per achievement) reads the action position.
 With `reward_position="outcome"` (beyond the paper) the reward and unlock heads read the state at z^K instead, the
 last Δ-token of the block: the pay of a step is read after its next frame is drawn (`peek_outcome`).
+With `frames_given_pay` (beyond the paper) a step's pay, drawn at the action, conditions its Δ-tokens
+(`pay_input.py`): it is added to the action state read for z^1 and to z^1's input (`pays` arguments).
 Training-only heads on the same state (tiles, inventory; beyond the paper) come from `state_targets.py`.
 
 Training losses and their masks live in `world_model_loss.py` (padding made canonical at the input by
@@ -38,6 +40,7 @@ from deltasim.models.fovea import Fovea
 from deltasim.models.init import init_weights
 from deltasim.models.inventory_target import InventoryTarget
 from deltasim.models.kv_cache import KVCache, RowKVCache
+from deltasim.models.pay_input import PayInput, pay_width
 from deltasim.models.state_targets import state_targets
 from deltasim.models.tile_target import TileTarget
 from deltasim.models.transformer import Transformer
@@ -109,6 +112,12 @@ class WorldModel(nn.Module):
         if self.num_achievements:
             self.unlocked_embedding = nn.Linear(self.num_achievements, e, bias=False)
             self.head_unlocks = make_head(e, self.num_achievements)
+        self.pay: PayInput | None = None
+        if config.frames_given_pay:
+            if config.reward_position != "action":
+                raise ValueError("WorldModelConfig: frames_given_pay draws the pay at the action before the "
+                                 "Δ-tokens; it needs reward_position='action'")
+            self.pay = PayInput(pay_width(config.num_achievements), e)
         self.tile_target: TileTarget | None
         self.inventory_target: InventoryTarget | None
         self.tile_target, self.inventory_target = state_targets(config, FRAME_SHAPE)  # training-only heads
@@ -118,6 +127,8 @@ class WorldModel(nn.Module):
             nn.init.constant_(self.head_unlocks[-1].bias, UNLOCK_PRIOR_LOGIT)
         if self.fovea is not None:
             self.fovea.zero_output()  # after init_weights: a fovea adds nothing until trained
+        if self.pay is not None:
+            self.pay.zero_()  # the pay changes nothing until trained
         self.set_gain_floor(config.imagined_gain_floor)
 
     def set_gain_floor(self, floor: float) -> None:
@@ -165,13 +176,29 @@ class WorldModel(nn.Module):
         """The unlock head on action-position states (..., E) -> (..., A); None without achievement memory."""
         return self.head_unlocks(hidden) if self.num_achievements else None
 
+    def first_token_logits(self, hidden: torch.Tensor, pays: torch.Tensor | None = None) -> torch.Tensor:
+        """The Δ-token head on action states (..., E) -> logits of z^1 (..., vocab); with `frames_given_pay` given
+        the steps' pays (..., P) (None: no pay)."""
+        if self.pay is not None and pays is not None:
+            hidden = hidden + self.pay.query(self.pay.check(pays, tuple(hidden.shape[:-1])).to(hidden.dtype))
+        return self.head_tokens(hidden)
+
+    def embed_tokens(self, tokens: torch.Tensor, pays: torch.Tensor | None = None) -> torch.Tensor:
+        """Δ-token embeddings (B, T, K) -> (B, T, K, E); with `frames_given_pay` the pays (B, T, P) are added to
+        each block's z^1 (None: no pay)."""
+        emb = self.token_embedding(tokens)
+        if self.pay is None or pays is None:
+            return emb
+        pay = self.pay.embed(self.pay.check(pays, tuple(tokens.shape[:2])).to(emb.dtype))  # (B, T, E)
+        return torch.cat([emb[:, :, :1] + pay.unsqueeze(2), emb[:, :, 1:]], dim=2)
+
     def _blocks(
         self, frame_emb: torch.Tensor | None, actions: torch.Tensor, tokens: torch.Tensor,
-        unlocked: torch.Tensor | None = None,
+        unlocked: torch.Tensor | None = None, pays: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Interleave T blocks: I (B,T,E) | None, actions (B,T), tokens (B,T,K), unlocked (B,T,A) | None
-        -> (B, T * tpb, E)."""
-        parts = [self.embed_actions(actions, unlocked).unsqueeze(2), self.token_embedding(tokens)]  # (B,T,1|K,E)
+        """Interleave T blocks: I (B,T,E) | None, actions (B,T), tokens (B,T,K), unlocked (B,T,A) | None, pays
+        (B,T,P) | None -> (B, T * tpb, E)."""
+        parts = [self.embed_actions(actions, unlocked).unsqueeze(2), self.embed_tokens(tokens, pays)]  # (B,T,1|K,E)
         if frame_emb is not None:
             parts.insert(0, frame_emb.unsqueeze(2))
         return rearrange(torch.cat(parts, dim=2), "b t n e -> b (t n) e")
@@ -220,16 +247,18 @@ class WorldModel(nn.Module):
         tokens: torch.Tensor,
         cache: KVCache | None = None,
         unlocked: torch.Tensor | None = None,
+        pays: torch.Tensor | None = None,
     ) -> WorldModelOutput:
         """One pass over T whole blocks: frames (B,T,3,64,64) (None without I-tokens), actions (B,T),
         tokens (B,T,K) (the last block's are padding when unknown), unlocked (B,T,A) bool with achievement
-        memory (None: nothing unlocked). A cache must sit at a block boundary."""
+        memory (None: nothing unlocked), pays (B,T,P) with `frames_given_pay` (None: no pay). A cache must sit at
+        a block boundary."""
         num_blocks = actions.shape[1] if actions.ndim == 2 else -1
         self._check_blocks(actions, tokens, num_blocks)
         if cache is not None and cache.length % self.tokens_per_block != 0:
             raise ValueError(f"WorldModel.forward: cache length {cache.length} is not at a block boundary")
         hidden = self.forward_embeddings(
-            self._blocks(self._frame_embeddings(frames, None, num_blocks), actions, tokens, unlocked), cache
+            self._blocks(self._frame_embeddings(frames, None, num_blocks), actions, tokens, unlocked, pays), cache
         )
         h = rearrange(hidden, "b (t n) e -> b t n e", n=self.tokens_per_block)
         off, k = self.action_offset, self.num_tokens
@@ -237,7 +266,8 @@ class WorldModel(nn.Module):
         h_reward = h[:, :, self.reward_offset]  # (B, T, E): the action, or z^K with reward_position="outcome"
         return WorldModelOutput(
             hidden=hidden,
-            logits_tokens=self.head_tokens(h[:, :, off : off + k]),  # positions a, z^1..z^{K-1}
+            logits_tokens=torch.cat([self.first_token_logits(h_action, pays).unsqueeze(2),  # z^1 from a
+                                     self.head_tokens(h[:, :, off + 1 : off + k])], dim=2),  # z^2..z^K from z^1..z^{K-1}
             logits_rewards=self.head_rewards(h_reward),
             logits_ends=self.head_ends(h_action),
             logits_unlocks=self.unlock_logits(h_reward),
@@ -271,6 +301,15 @@ class WorldModel(nn.Module):
     def imagined_rewards(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """Rewards of imagined steps (the two-hot mean, or a sampled sign class - 1): (..., C) -> (...)."""
         return reward_readout.imagined_rewards(self.config, self.two_hot, logits, generator)
+
+    def imagined_rest_signs(self, logits: torch.Tensor, generator: torch.Generator | None = None
+                            ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Rewards of imagined steps drawn by sign (`frames_given_pay`): (..., C) -> (rewards (...), signs (...))."""
+        return reward_readout.imagined_rest_signs(self.config, self.two_hot, logits, generator)
+
+    def imagined_events(self, logits: torch.Tensor, draws: torch.Tensor) -> torch.Tensor:
+        """What the unlock head says an imagined step did (before the unlocked set masks it): (..., A) bool."""
+        return reward_readout.imagined_events(self.config, logits, draws)
 
     def imagined_terminations(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """Terminations of imagined steps, sampled from the calibrated end head: (..., 2) -> (...) bool."""
@@ -306,10 +345,12 @@ class WorldModel(nn.Module):
         frame_embeddings: torch.Tensor | None = None,
         open_block: bool = False,
         unlocked: torch.Tensor | None = None,
+        pays: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Reset `cache` and feed [I_0, a_0, z_1, ..., I_n] (or stop before z^K_n with `open_block`):
         hidden states (B, L, E); see `world_model_decoding.prime` (same arguments)."""
-        return decoding.prime(self, cache, frames, actions, tokens, mask, frame_embeddings, open_block, unlocked)
+        return decoding.prime(self, cache, frames, actions, tokens, mask, frame_embeddings, open_block, unlocked,
+                              pays)
 
     @torch.no_grad()
     def step_action(
@@ -332,6 +373,7 @@ class WorldModel(nn.Module):
         return decoding.peek_outcome(self, cache, last_tokens)
 
     @torch.no_grad()
-    def step_token(self, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:
-        """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab)."""
-        return decoding.step_token(self, cache, tokens)
+    def step_token(self, cache: KVCache, tokens: torch.Tensor, pays: torch.Tensor | None = None) -> torch.Tensor:
+        """Feed Δ-token z^k (B,) for k < K (z^1 with the step's pays (B, P) under `frames_given_pay`) and return the
+        logits of z^{k+1}: (B, vocab)."""
+        return decoding.step_token(self, cache, tokens, pays)

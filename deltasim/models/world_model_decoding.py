@@ -3,8 +3,9 @@
 With a cache from `WorldModel.new_cache` (or `new_row_cache`):
   1. `prime(cache, frames (B,n+1), actions (B,n), tokens (B,n,K))` resets the cache and feeds
      [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass (n * tokens_per_block + 1 tokens).
-  2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1}.
-  3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1}.
+  2. `step_action(cache, a_n)` -> reward/end logits of (x_n, a_n) and the logits of z^1_{n+1} (with
+     `frames_given_pay`: draw the pay first, then `WorldModel.first_token_logits(hidden, pays)`).
+  3. `step_token(cache, z^k)` for k = 1..K-1 -> logits of z^{k+1} (z^1 with the pays under `frames_given_pay`).
      With `reward_position="outcome"`, `peek_outcome(cache, z^K)` then gives the step's reward and unlock logits
      and leaves the cache as it was.
   4. Next step: `step_action(cache, a_{n+1}, frames=x_{n+1}, last_tokens=z^K_{n+1})` feeds
@@ -38,7 +39,7 @@ class ActionStepOutput:
     hidden: torch.Tensor  # (B, E) transformer output at the action position
     logits_rewards: torch.Tensor | None  # (B, reward_bins); None with reward_position="outcome" (see peek_outcome)
     logits_ends: torch.Tensor  # (B, 2)
-    logits_token: torch.Tensor  # (B, vocab) logits of the first Δ-token z^1
+    logits_token: torch.Tensor | None  # (B, vocab) logits of z^1; None with frames_given_pay (drawn given the pay)
     logits_unlocks: torch.Tensor | None = None  # (B, A) with achievement memory at the action, else None
 
 
@@ -62,6 +63,7 @@ def prime(
     frame_embeddings: torch.Tensor | None = None,
     open_block: bool = False,
     unlocked: torch.Tensor | None = None,
+    pays: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Reset `cache` and feed [I_0, a_0, z_1, ..., I_{n-1}, a_{n-1}, z_n, I_n] in one pass.
 
@@ -70,8 +72,9 @@ def prime(
     makes padding canonical exactly as in training. `open_block=True` (n >= 1) stops before z^K_n and
     I_n: the cache ends where a step's K-1 `step_token` calls leave it, and the next `step_action`
     feeds them with its action (`last_tokens`, `frame_embeddings`), one call fewer per step. With
-    achievement memory, `unlocked` (B, n, A) bool are the achievements unlocked before each action.
-    Returns the hidden states (B, L, E).
+    achievement memory, `unlocked` (B, n, A) bool are the achievements unlocked before each action; with
+    `frames_given_pay`, `pays` (B, n, P) the pays of the n transitions (None: no pay; zeroed where the mask
+    says a transition is padding). Returns the hidden states (B, L, E).
     """
     cache.reset()
     n = actions.shape[1] if actions.ndim == 2 else -1
@@ -84,8 +87,10 @@ def prime(
         if frame_embeddings is not None:
             raise ValueError("WorldModel.prime: mask needs frames, not precomputed frame_embeddings")
         frames, actions, tokens = canonical_padding(frames, actions, tokens, mask)
+        if pays is not None:
+            pays = pays * (mask[:, :-1] & mask[:, 1:]).unsqueeze(-1).to(pays.dtype)  # real transitions only
     frame_emb = model._frame_embeddings(frames, frame_embeddings, n + 1)  # (B, n+1, E) | None
-    embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens, unlocked)
+    embeddings = model._blocks(None if frame_emb is None else frame_emb[:, :n], actions, tokens, unlocked, pays)
     if open_block:
         embeddings = embeddings[:, :-1]  # hold back z^K_n (and I_n, never appended)
     elif frame_emb is not None:
@@ -136,14 +141,16 @@ def step_action(
         hidden=hidden,
         logits_rewards=model.head_rewards(hidden) if at_action else None,
         logits_ends=model.head_ends(hidden),
-        logits_token=model.head_tokens(hidden),
+        logits_token=None if model.pay is not None else model.head_tokens(hidden),
         logits_unlocks=model.unlock_logits(hidden) if at_action else None,
     )
 
 
 @torch.no_grad()
-def step_token(model: WorldModel, cache: KVCache, tokens: torch.Tensor) -> torch.Tensor:
-    """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab)."""
+def step_token(model: WorldModel, cache: KVCache, tokens: torch.Tensor,
+               pays: torch.Tensor | None = None) -> torch.Tensor:
+    """Feed Δ-token z^k (B,) for k < K and return the logits of z^{k+1}: (B, vocab). With `frames_given_pay`, z^1
+    comes with the step's pays (B, P), the pay its draw was given (required there, refused elsewhere)."""
     pos = cache.length % model.tokens_per_block
     k = pos - model.action_offset  # index k of the Δ-token z^k being fed
     if not 1 <= k < model.num_tokens:
@@ -152,7 +159,11 @@ def step_token(model: WorldModel, cache: KVCache, tokens: torch.Tensor) -> torch
             f"step_token feeds Δ-tokens z^1..z^{model.num_tokens - 1} after step_action (z^K goes to the "
             "next step_action as last_tokens)"
         )
-    hidden = model.forward_embeddings(model.token_embedding(tokens).unsqueeze(1), cache)  # (B, 1, E)
+    if (pays is not None) != (model.pay is not None and k == 1):
+        raise ValueError("WorldModel.step_token: pays go with z^1 of a frames_given_pay model, and only there "
+                         f"(this is z^{k}, frames_given_pay={model.pay is not None})")
+    emb = model.embed_tokens(tokens[:, None, None], None if pays is None else pays[:, None])[:, 0]  # (B, 1, E)
+    hidden = model.forward_embeddings(emb, cache)  # (B, 1, E)
     return model.head_tokens(hidden[:, 0])
 
 

@@ -19,7 +19,9 @@ and the repeats (a second drink, a tenth sapling) add examples of what a `do` fa
 `tile_target_weight` > 0 (beyond the paper) tile_target_weight * the MSE of the action-position state's
 reconstruction of the player's tiles (`deltasim.models.tile_target`) joins the total, and with
 `inventory_target_weight` > 0 inventory_target_weight * the cross-entropy of its naming of the frame's inventory
-counts (`deltasim.models.inventory_target`).
+counts (`deltasim.models.inventory_target`). With `frames_given_pay` the Δ-tokens of each real transition are
+predicted given its real pay (`deltasim.models.pay_input.real_pays`: the head's targets, the unlocks or with `every`
+the events, and the sign of the rest reward), zero on padding.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import torch.nn.functional as F
 from einops import rearrange
 
 from deltasim.models.block_padding import canonical_padding
+from deltasim.models.pay_input import real_pays
 
 if TYPE_CHECKING:
     from deltasim.models.world_model import WorldModel
@@ -105,9 +108,13 @@ def world_model_losses(
     frames_in = frames if model.config.use_i_tokens else None
     frames_in, actions_in, tokens_in = canonical_padding(frames_in, actions, tokens, mask)
     tokens_in = F.pad(tokens_in, (0, 0, 0, 1))  # (B, T, K): the last block gets padding tokens
-    out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None)
-
     real_transitions = mask[:, :-1] & mask[:, 1:]  # (B, T-1): frames t and t+1 both real
+    pays = None
+    if model.pay is not None:  # what each real transition paid, fed with its z^1 (zero where it is padding)
+        head_events = (events if model.config.unlock_targets == "every" else unlocks) if memory else None
+        pays = real_pays(rewards, head_events) * F.pad(real_transitions, (0, 1)).unsqueeze(-1).float()  # (B,T,P)
+    out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None, pays=pays)
+
     valid_latents = real_transitions.unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
     valid_frames = mask.float()  # (B, T)
     logits_tokens = out.logits_tokens[:, :-1].float()  # (B, T-1, K, V)

@@ -4,7 +4,7 @@
 tokenizer of another kind refused); the world-model stage and the Dyna loop both use it. A world model without
 achievement memory may start one with it: its tensors are copied, the memory's new ones keep their fresh init with
 the unlocked-set embedding at zero, so the warm-started model first predicts exactly as the source did, a fovea
-the same way, and a longer context from a shorter one (`load_world_model`); an actor-critic may gain an unlocked-achievement input (`load_actor_critic`). `seed_store` copies the
+and a pay input (`frames_given_pay`) the same way, and a longer context from a shorter one (`load_world_model`); an actor-critic may gain an unlocked-achievement input (`load_actor_critic`). `seed_store` copies the
 complete episodes of one store's split into another, once: a marker file records that the copy finished, so a
 run killed mid-copy redoes it on resume instead of training on part of the data.
 """
@@ -34,6 +34,8 @@ TILE_TARGET_PREFIX = ("tile_target.",)
 """Tensors of a world model's training-only tile head (`WorldModelConfig.tile_target_weight`)."""
 INVENTORY_TARGET_PREFIX = ("inventory_target.",)
 """Tensors of a world model's training-only inventory head (`WorldModelConfig.inventory_target_weight`)."""
+PAY_PREFIX = ("pay.",)
+"""Tensors of a world model's pay input (`WorldModelConfig.frames_given_pay`)."""
 UNLOCKED_INPUT_PREFIX = "unlocked_proj."
 """Tensors of an actor-critic's unlocked-achievement input (`ActorCriticConfig.unlocked_input`)."""
 SCROLL_SKIP_PREFIX = ("scroll_gates.",)
@@ -115,6 +117,9 @@ def load_world_model(ckpt, net: nn.Module) -> None:
     if source.inventory_target_weight == 0 and any(k.startswith(INVENTORY_TARGET_PREFIX) for k in own):
         state = with_own_tensors(net, state, INVENTORY_TARGET_PREFIX)  # training-only too
         gained.append("a fresh inventory head")
+    if not source.frames_given_pay and any(k.startswith(PAY_PREFIX) for k in own):
+        state = with_own_tensors(net, state, PAY_PREFIX)  # zero maps: the frames first ignore the pay
+        gained.append("a zero pay input")
     if gained:
         load_state_strict(net, state, f"{ckpt.path} [world_model] + {' + '.join(gained)}")
     else:

@@ -99,6 +99,9 @@ class WorldModelStageConfig:
     """Beyond the paper: where the reward and unlock heads read the sequence, the action (the paper) or the
     transition's last Δ-token, after the next frame is drawn (`WorldModelConfig.reward_position`; default: the
     preset's, `action`). The heads' weights load from --init-from either way."""
+    frames_given_pay: bool = False
+    """Beyond the paper: draw each step's Δ-tokens given the pay drawn at its action (`WorldModelConfig.
+    frames_given_pay`; a zero-initialised pay input when warm-started from a file without it)."""
     world_model_heads_only: bool = False
     """Only the world model's reward, termination and unlock heads learn; every other world-model weight stays as
     loaded from --init-from, so the Δ-token predictions (the dream's frames) stay exactly the file's."""
@@ -213,6 +216,8 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         raise ValueError(f"--inventory-target-weight reads Crafter's inventory, this store is {env_id!r}")
     if stage.reward_position is not None:
         config.world_model.reward_position = stage.reward_position
+    if stage.frames_given_pay:
+        config.world_model.frames_given_pay = True
     if stage.context_blocks is not None:
         config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:
