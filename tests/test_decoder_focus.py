@@ -35,6 +35,20 @@ def test_focus_map_weights_the_box_and_keeps_the_mean() -> None:
     assert int((weights > outside + 1e-6).sum()) == 21 * 21  # the 3x3 tiles of 7 px around the player
 
 
+def test_inventory_weight_weighs_the_inventory_strip_on_top_of_the_box() -> None:
+    inventory, _ = tiny_tokenizer(inventory_weight=4.0)
+    weights = focus_map(inventory.tokenizer, "cpu")
+    assert weights.mean().item() == pytest.approx(1.0)
+    strip, view = weights[0, 0, 55, 10].item(), weights[0, 0, 20, 30].item()
+    assert strip / view == pytest.approx(4.0)
+    assert torch.equal(weights[0, 0, 49:63] > view + 1e-6, torch.ones(14, 64, dtype=torch.bool))
+    assert (weights[0, 0, :49] == view).all() and (weights[0, 0, 63] == view).all()
+    both, _ = tiny_tokenizer(inventory_weight=4.0, focus_weight=5.0)
+    weights = focus_map(both.tokenizer, "cpu")
+    assert weights[0, 0, 20, 30].item() / weights[0, 0, 0, 0].item() == pytest.approx(5.0)
+    assert weights[0, 0, 55, 10].item() / weights[0, 0, 0, 0].item() == pytest.approx(4.0)
+
+
 def test_focus_weight_changes_the_loss_not_the_reported_error(crafter_store) -> None:
     batch = SegmentSampler(EpisodeStore.open(crafter_store), "train", seed=0).sample("tokenizer", 4, 4)
     args = (batch.float_frames(), batch.actions, batch.mask)

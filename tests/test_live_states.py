@@ -60,12 +60,20 @@ def test_snapshots_hold_the_context_that_leads_to_them(agent_ckpt, snaps) -> Non
         assert np.array_equal(s.env._obs, s.frames[-1])  # the copy is at the context's last frame
         assert np.array_equal(s.unlocked[-1], s.env._info(discount=1.0)["achievements_vector"] > 0)
         assert s.inventory == dict(s.env.crafter_env._player.inventory)
+        assert s.rewards.shape == (burn_in,) and s.events.shape == (burn_in, 22)
+        first = s.unlocked[1:] & ~s.unlocked[:-1]  # (n, 22) first unlocks inside the context
+        assert not (first & ~s.events).any()  # a first unlock is an event
+        health = s.rewards - first.sum(-1)  # the rest: multiples of 0.1 (health changes)
+        assert np.allclose(np.round(health * 10), health * 10, atol=1e-4)
+    assert sum(s.events.sum() for s in snaps) > 0  # the agent does raise counts in 24 steps
     contexts = snapshot_contexts(snaps)
+    assert torch.equal(contexts.rewards, torch.as_tensor(np.stack([s.rewards for s in snaps])))
     assert tuple(contexts.frames.shape) == (len(snaps), burn_in + 1, 64, 64, 3)
     short = snapshot_contexts(snaps, last=2)  # the same states from their last 2 transitions
     assert tuple(short.frames.shape) == (len(snaps), 3, 64, 64, 3) and tuple(short.actions.shape) == (len(snaps), 2)
     assert torch.equal(short.frames, contexts.frames[:, -3:]) and torch.equal(short.actions, contexts.actions[:, -2:])
     assert torch.equal(short.unlocked, contexts.unlocked[:, -3:]) and bool(short.mask.all())
+    assert torch.equal(short.rewards, contexts.rewards[:, -2:]) and torch.equal(short.events, contexts.events[:, -2:])
     with pytest.raises(ValueError, match="last must be"):
         snapshot_contexts(snaps, last=burn_in + 1)
     limited = play_to_snapshots(agent_ckpt, 2, [10], burn_in, 1, should_copy=lambda k, env, t: t >= 6, limit=3)

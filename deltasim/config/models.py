@@ -133,6 +133,11 @@ class TokenizerConfig:
     scaled to mean 1. Session 35: with true tokens, decoding from its own previous frames, the shipped decoder kept
     a zombie next to the player in 23% of the frames 6-15 steps on (in 85% from the real previous frame): most
     of the zombie strikes the dream misses are zombies its decoder lost. 1: off."""
+    inventory_weight: float = 1.0
+    """Beyond the paper, Crafter only: weight of the L1 and L2 reconstruction error on the inventory strip below the
+    local view (pixel rows 49-62, the 16 items' icons and counts, `crafter_inventory`), on top of `focus_weight`, the
+    map scaled to mean 1. A count's digit is a few pixels: with the uniform loss the shipped decoder, given the true
+    tokens, drew 64% of the real health falls and 1 of 11 drink rises (session 37, `token_ceiling.py`). 1: off."""
     focus_box: tuple[int, int, int, int] = (14, 35, 21, 42)
     """(top, bottom, left, right) pixel bounds of the focus region; default Crafter's 3x3 tiles (7 px each)
     around the player, drawn at tile (4, 3) of the 9x7 local view."""

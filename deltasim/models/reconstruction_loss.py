@@ -5,7 +5,9 @@ w != 1 the L1 and L2 terms weight the pixels of `focus_box` w times the others, 
 so the loss keeps its size. In Crafter the default box is the player and the tiles it can face: whether a tree
 or water lies there decides an unlock, and it is 11% of the frame. With `TokenizerConfig.zombie_weight` w != 1
 (Crafter) the tiles of the target frame where a zombie is drawn weigh w times more (`crafter_creatures.zombie_tiles`),
-the whole batch's map again scaled to mean 1. Reported errors stay unweighted.
+the whole batch's map again scaled to mean 1. With `TokenizerConfig.inventory_weight` w != 1 (Crafter) the inventory
+strip below the local view (`INVENTORY_ROWS`: the items' icons and counts) weighs w times more, on top of the focus
+box. Reported errors stay unweighted.
 """
 
 from __future__ import annotations
@@ -17,15 +19,19 @@ from torch import Tensor
 
 from deltasim.config import TokenizerConfig
 
+INVENTORY_ROWS = (49, 63)
+"""[first, last) pixel rows of Crafter's inventory strip: two rows of 7 px slots below the 7 rows of view tiles."""
+
 
 def focus_map(config: TokenizerConfig, device: torch.device | str, size: int = 64) -> Tensor | None:
-    """(1, 1, size, size) per-pixel weights of `config.focus_weight` inside `config.focus_box`, mean 1; None for
-    the uniform loss (weight 1)."""
-    if config.focus_weight == 1.0:
+    """(1, 1, size, size) per-pixel weights of `config.focus_weight` inside `config.focus_box` times
+    `config.inventory_weight` on the inventory rows, mean 1; None for the uniform loss (both 1)."""
+    if config.focus_weight == 1.0 and config.inventory_weight == 1.0:
         return None
     top, bottom, left, right = config.focus_box
     weights = torch.ones(1, 1, size, size, device=device)
     weights[..., top:bottom, left:right] = config.focus_weight
+    weights[..., INVENTORY_ROWS[0]:INVENTORY_ROWS[1], :] *= config.inventory_weight
     return weights / weights.mean()
 
 

@@ -36,6 +36,9 @@ class WorldModelStageConfig:
     tokenizer_focus_weight: float | None = None
     """Beyond the paper: weight of the tokenizer's reconstruction error on the player and the tiles it faces
     (`TokenizerConfig.focus_weight`; default: the preset's, 1)."""
+    tokenizer_inventory_weight: float | None = None
+    """Beyond the paper, Crafter: weight of the tokenizer's reconstruction error on the inventory strip (the items'
+    counts; `TokenizerConfig.inventory_weight`; default: the preset's, 1)."""
     tokenizer_scroll_skip: int | None = None
     """Beyond the paper: the decoder also sees the previous frame scrolled this many pixels each way
     (`TokenizerConfig.scroll_skip_px`; Crafter's tile is 7 px; needs the `unet` decoder, as the `cpu` preset's).
@@ -176,6 +179,8 @@ class WorldModelStageConfig:
             raise ValueError(f"--tokenizer-zombie-weight must be > 0, got {self.tokenizer_zombie_weight}")
         if self.tokenizer_focus_weight is not None and not self.tokenizer_focus_weight > 0:
             raise ValueError(f"--tokenizer-focus-weight must be > 0, got {self.tokenizer_focus_weight}")
+        if self.tokenizer_inventory_weight is not None and not self.tokenizer_inventory_weight > 0:
+            raise ValueError(f"--tokenizer-inventory-weight must be > 0, got {self.tokenizer_inventory_weight}")
         if self.world_model_heads_only and (self.init_from is None or "world_model" not in self.init_components):
             raise ValueError("--world-model-heads-only keeps a trained world model but its heads: it needs "
                              "--init-from a checkpoint with world_model in --init-components")
@@ -222,6 +227,10 @@ def resolve_model_config(stage: WorldModelStageConfig, env_id: str, device: torc
         config.world_model.transformer.max_blocks = config.world_model_optim.seq_len = stage.context_blocks
     if stage.tokenizer_focus_weight is not None:
         config.tokenizer.focus_weight = stage.tokenizer_focus_weight
+    if stage.tokenizer_inventory_weight is not None:
+        if env_id != "crafter":
+            raise ValueError(f"--tokenizer-inventory-weight weighs Crafter's inventory strip, this store is {env_id!r}")
+        config.tokenizer.inventory_weight = stage.tokenizer_inventory_weight
     config.tokenizer.frozen_encoder = stage.freeze_encoder
     if stage.tokenizer_scroll_skip is not None:
         config.tokenizer.scroll_skip_px = stage.tokenizer_scroll_skip
