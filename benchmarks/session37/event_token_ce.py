@@ -26,7 +26,7 @@ from deltasim.checkpoint import load_checkpoint
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
 from deltasim.models.build import build_components
-from deltasim.models.pay_input import REST_THRESHOLD, real_pays
+from deltasim.models.pay_input import REST_THRESHOLD, segment_pays
 from deltasim.threads import apply_threads
 from deltasim.training.warm_start import load_world_model
 
@@ -49,9 +49,8 @@ def transition_scores(wm, batch, tokens, feed_pay: bool) -> tuple[torch.Tensor, 
     rest = batch.rewards - batch.unlocks.sum(-1).float() if wm.num_achievements else batch.rewards
     pays = None
     if wm.pay is not None and feed_pay:
-        head_events = batch.events if wm.config.unlock_targets == "every" else batch.unlocks
-        real = F.pad(mask[:, :-1] & mask[:, 1:], (0, 1)).unsqueeze(-1).float()
-        pays = real_pays(rest, head_events if wm.num_achievements else None) * real
+        pays = segment_pays(wm.config.unlock_targets, rest, batch.unlocks if wm.num_achievements else None,
+                            batch.events, F.pad(mask[:, :-1] & mask[:, 1:], (0, 1)))
     elif wm.pay is not None:
         pays = torch.zeros(*batch.actions.shape, wm.pay.width)
     out = wm(frames, batch.actions, F.pad(tokens, (0, 0, 0, 1)), unlocked=unlocked, pays=pays)

@@ -17,7 +17,7 @@ from einops import rearrange
 
 from deltasim.data.sampler import SegmentSampler
 from deltasim.data.store import EpisodeStore
-from deltasim.models.pay_input import real_pays
+from deltasim.models.pay_input import segment_pays
 
 
 @dataclass
@@ -96,17 +96,13 @@ class StartContexts:
         from `rewards`, `events` and the first unlocks `unlocked` shows; unknown parts read as nothing paid."""
         unlocked = self.unlocked_bits(num_achievements, device)  # (S, n+1, A)
         unlocks = unlocked[:, 1:] & ~unlocked[:, :-1]  # (S, n, A) first unlocks
-        events = None
-        if num_achievements:
-            events = unlocks
-            if unlock_targets == "every" and self.events is not None:
-                events = self.events.to(device) | unlocks
+        events = self.events.to(device) | unlocks if num_achievements and self.events is not None else None
         if self.rewards is None:
             rest = torch.full(self.actions.shape, float("nan"), device=device)
         else:
             rest = self.rewards.to(device).float() - unlocks.sum(-1).float()
-        real = (self.mask[:, :-1] & self.mask[:, 1:]).to(device).unsqueeze(-1)  # (S, n, 1)
-        return real_pays(rest, events) * real.float()
+        real = (self.mask[:, :-1] & self.mask[:, 1:]).to(device)  # (S, n)
+        return segment_pays(unlock_targets, rest, unlocks if num_achievements else None, events, real)
 
     def float_frames(self, device: torch.device | str) -> torch.Tensor:
         """(S, n+1, 3, 64, 64) float in [0, 1] on `device`."""

@@ -39,6 +39,18 @@ def real_pays(rest_rewards: torch.Tensor, events: torch.Tensor | None) -> torch.
     return torch.cat(parts, dim=-1).float()
 
 
+def segment_pays(unlock_targets: str, rest_rewards: torch.Tensor, unlocks: torch.Tensor | None,
+                 events: torch.Tensor | None, real: torch.Tensor) -> torch.Tensor:
+    """Pays of real steps as the unlock head was trained: rest rewards (B, T) (NaN: unknown), first unlocks
+    (B, T, A) bool | None (None: no achievement memory), events (B, T, A) bool | None (every raise; the event bits
+    with `unlock_targets="every"`, else, or where None, the unlocks), real (B, T) bool -> (B, T, P), zero where
+    the transition is not real."""
+    head_events = None
+    if unlocks is not None:
+        head_events = events if unlock_targets == "every" and events is not None else unlocks
+    return real_pays(rest_rewards, head_events) * real.unsqueeze(-1).float()
+
+
 def drawn_pays(events: torch.Tensor | None, signs: torch.Tensor) -> torch.Tensor:
     """Pays of imagined steps: drawn events (N, A) bool | None and rest-reward signs (N,) in {-1, 0, 1} ->
     (N, P) float."""

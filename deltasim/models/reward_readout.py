@@ -109,6 +109,11 @@ def imagined_rewards(
         rewards = expected_rewards(config, two_hot, logits)
     else:
         rewards = sample_categorical(calibrated_reward_logits(config, two_hot, logits), generator).float() - 1.0
+    return gain_floored(config, rewards)
+
+
+def gain_floored(config: WorldModelConfig, rewards: torch.Tensor) -> torch.Tensor:
+    """`rewards` with the positive ones below `imagined_gain_floor` paid as 0."""
     floor = config.imagined_gain_floor
     if floor > 0:
         rewards = rewards.masked_fill((rewards > 0) & (rewards < floor), 0.0)
@@ -143,10 +148,7 @@ def imagined_rest_signs(
         weight = probs * (group == signs.unsqueeze(-1)).to(probs.dtype)  # (..., C): the drawn group's buckets
         mean_bin = (weight * bins).sum(-1) / weight.sum(-1).clamp_min(1e-30)
         rewards = torch.where(signs == 0, torch.zeros_like(mean_bin), symexp(mean_bin))
-    floor = config.imagined_gain_floor
-    if floor > 0:
-        rewards = rewards.masked_fill((rewards > 0) & (rewards < floor), 0.0)
-    return rewards, signs
+    return gain_floored(config, rewards), signs
 
 
 def imagined_terminations(config: WorldModelConfig, logits: torch.Tensor,

@@ -34,7 +34,7 @@ import torch.nn.functional as F
 from einops import rearrange
 
 from deltasim.models.block_padding import canonical_padding
-from deltasim.models.pay_input import real_pays
+from deltasim.models.pay_input import segment_pays
 
 if TYPE_CHECKING:
     from deltasim.models.world_model import WorldModel
@@ -111,8 +111,8 @@ def world_model_losses(
     real_transitions = mask[:, :-1] & mask[:, 1:]  # (B, T-1): frames t and t+1 both real
     pays = None
     if model.pay is not None:  # what each real transition paid, fed with its z^1 (zero where it is padding)
-        head_events = (events if model.config.unlock_targets == "every" else unlocks) if memory else None
-        pays = real_pays(rewards, head_events) * F.pad(real_transitions, (0, 1)).unsqueeze(-1).float()  # (B,T,P)
+        pays = segment_pays(model.config.unlock_targets, rewards, unlocks if memory else None, events,
+                            F.pad(real_transitions, (0, 1)))  # (B, T, P)
     out = model(frames_in, actions_in, tokens_in, unlocked=unlocked if memory else None, pays=pays)
 
     valid_latents = real_transitions.unsqueeze(-1).expand_as(tokens).float()  # (B,T-1,K)
